@@ -1,0 +1,2 @@
+//! The `vbhas` binary.
+fn main() {}

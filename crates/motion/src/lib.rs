@@ -1,0 +1,56 @@
+//! The vocabulary every vbhas stage shares: skeletons, motions, rotations,
+//! forward kinematics, units, and the motion file formats.
+//!
+//! A [`Motion`] is plain, editable data: a [`Skeleton`] (joint tree, rest
+//! offsets, channels in file order, end sites) and frames of channel values
+//! kept exactly as the file gave them, so a BVH read and written again comes
+//! back number for number. Algorithms look at it through SI views: local
+//! transforms ([`Motion::local_transforms`]) and world transforms
+//! ([`fk_all`]), in metres and [`glam::DQuat`] rotations.
+//!
+//! # Book
+//! - §6.1.2.1, §6.3.1: the 16-joint skeleton; spec 06 §0.2, spec 02 §1.3.
+//! - eq. (6-3): forward kinematics; spec 06 §0.3.
+//!
+//! # Entry points
+//! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
+//! - [`fk_all`], [`fk_into`]: world transforms of every joint and end site.
+//! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
+//!
+//! # Conventions
+//! Right-handed, Y up; lengths in the skeleton's [`Unit`] in files, metres
+//! everywhere else; degrees in files, radians inside. BVH position channels
+//! replace the joint's offset (DESIGN §2). Euler channels compose as
+//! `R(first) · R(second) · R(third)`.
+//!
+//! ```
+//! use vbhas_motion::{parse_bvh, fk_all, BvhReadOptions};
+//! let bvh = b"HIERARCHY\nROOT Hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n \
+//!             End Site\n {\n  OFFSET 0 10 0\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.5\n1 2 3\n";
+//! let motion = parse_bvh(bvh, BvhReadOptions { unit: Some(vbhas_motion::Unit::Cm) }).unwrap();
+//! let world = fk_all(&motion);
+//! // The end site sits 10 cm above the root, which frame 0 placed at (1, 2, 3) cm.
+//! assert!((world[1].position - glam::DVec3::new(0.01, 0.12, 0.03)).length() < 1e-12);
+//! ```
+#![deny(missing_docs)]
+
+mod bvh;
+mod error;
+mod fk;
+mod motion;
+mod number;
+mod rotation;
+mod skeleton;
+mod unit;
+
+pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
+pub use error::{MotionError, Result};
+pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
+pub use motion::{LocalTransform, Motion};
+pub use number::format_f64;
+pub use rotation::{
+    continuous_expmaps, euler_from_quat, expmap_from_quat, make_continuous, quat_from_euler,
+    quat_from_expmap, Axis,
+};
+pub use skeleton::{Channel, Joint, Skeleton};
+pub use unit::Unit;
