@@ -42,6 +42,7 @@ mod number;
 mod rotation;
 mod skeleton;
 mod unit;
+mod vbhas16;
 
 pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
 pub use error::{MotionError, Result};
@@ -54,3 +55,4 @@ pub use rotation::{
 };
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use unit::Unit;
+pub use vbhas16::{retarget_vbhas16, vbhas16_skeleton, JointMap, VBHAS16_JOINTS, VBHAS16_PARENTS};

@@ -26,6 +26,48 @@ pub(crate) fn parse_f64(token: &[u8]) -> Option<f64> {
     }
 }
 
+/// Parses the number that starts at `s[i]` and ends at the next byte ≤ `' '`
+/// (or the end). Returns the value and the index after it; `None` when the
+/// token there is not a number. One pass over the bytes for the common short
+/// decimal, which is what makes frame data fast to read.
+#[inline]
+pub(crate) fn parse_f64_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
+    let mut j = i;
+    let neg = s.get(j) == Some(&b'-');
+    if neg || s.get(j) == Some(&b'+') {
+        j += 1;
+    }
+    let digits_start = j;
+    let mut mantissa: u64 = 0;
+    while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
+        mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+        j += 1;
+    }
+    let int_digits = j - digits_start;
+    let mut frac_digits = 0;
+    if s.get(j) == Some(&b'.') {
+        j += 1;
+        let frac_start = j;
+        while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
+            mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
+            j += 1;
+        }
+        frac_digits = j - frac_start;
+    }
+    let ends = s.get(j).is_none_or(|&b| b <= b' ');
+    let digits = int_digits + frac_digits;
+    if ends && digits > 0 && digits <= 19 && frac_digits <= 22 && mantissa <= (1u64 << 53) {
+        let v = mantissa as f64 / POW10[frac_digits];
+        return Some((if neg { -v } else { v }, j));
+    }
+    // Anything else: find the token's end and take the general path.
+    let end = s[i..]
+        .iter()
+        .position(|&b| b <= b' ')
+        .map_or(s.len(), |k| i + k);
+    parse_f64(&s[i..end]).map(|v| (v, end))
+}
+
 /// `[+-]digits[.digits]` with at most 19 significant digits and a
 /// representable fast-path exponent; `None` otherwise (the caller falls back).
 #[inline]
@@ -115,9 +157,23 @@ mod tests {
     #[test]
     fn parses_like_std() {
         for s in [
-            "0", "-0", "1", "-3.0", "0.016666666666666666", ".0083333", "-9.23872e-007",
-            "1.23456789012345678901", "+2.5", "1e300", "-0.00000", "123456789012345678",
-            "9007199254740993", "0.1", "3.", "nan", "inf",
+            "0",
+            "-0",
+            "1",
+            "-3.0",
+            "0.016666666666666666",
+            ".0083333",
+            "-9.23872e-007",
+            "1.23456789012345678901",
+            "+2.5",
+            "1e300",
+            "-0.00000",
+            "123456789012345678",
+            "9007199254740993",
+            "0.1",
+            "3.",
+            "nan",
+            "inf",
         ] {
             let got = parse_f64(s.as_bytes()).unwrap();
             let want: f64 = s.parse().unwrap();

@@ -126,56 +126,30 @@ fn closest_euler(axes: &[Axis], q: DQuat) -> Vec<f64> {
     };
     let n = axes.len();
     for _ in 0..20 {
-        let r0 = residual(&angles);
-        // Numerical Jacobian (n ≤ a handful of channels).
+        let r0 = nalgebra::Vector4::from(residual(&angles));
+        // Numerical Jacobian: a handful of channels at most.
         let h = 1e-7;
-        let mut jac = vec![[0.0; 4]; n];
-        for (i, col) in jac.iter_mut().enumerate() {
+        let mut jac = nalgebra::DMatrix::<f64>::zeros(4, n);
+        for i in 0..n {
             let mut a = angles.clone();
             a[i] += h;
-            let r1 = residual(&a);
-            for k in 0..4 {
-                col[k] = (r1[k] - r0[k]) / h;
-            }
+            let col = (nalgebra::Vector4::from(residual(&a)) - r0) / h;
+            jac.set_column(i, &col);
         }
-        // Normal equations, solved by Gaussian elimination on an n×n system.
-        let mut m = vec![vec![0.0; n + 1]; n];
-        for i in 0..n {
-            for j in 0..n {
-                m[i][j] = (0..4).map(|k| jac[i][k] * jac[j][k]).sum::<f64>();
-            }
-            m[i][i] += 1e-12;
-            m[i][n] = -(0..4).map(|k| jac[i][k] * r0[k]).sum::<f64>();
-        }
-        let Some(step) = solve_small(m) else { break };
-        for (a, s) in angles.iter_mut().zip(&step) {
+        let jt = jac.transpose();
+        let normal = &jt * &jac + nalgebra::DMatrix::<f64>::identity(n, n) * 1e-12;
+        let rhs = -(&jt * r0);
+        let Some(step) = normal.lu().solve(&rhs) else {
+            break;
+        };
+        for (a, s) in angles.iter_mut().zip(step.iter()) {
             *a += s;
         }
-        if step.iter().map(|s| s.abs()).fold(0.0, f64::max) < 1e-12 {
+        if step.amax() < 1e-12 {
             break;
         }
     }
     angles
-}
-
-fn solve_small(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
-    let n = m.len();
-    for c in 0..n {
-        let p = (c..n).max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))?;
-        if m[p][c].abs() < 1e-300 {
-            return None;
-        }
-        m.swap(c, p);
-        for r in 0..n {
-            if r != c {
-                let f = m[r][c] / m[c][c];
-                for k in c..=n {
-                    m[r][k] -= f * m[c][k];
-                }
-            }
-        }
-    }
-    Some((0..n).map(|i| m[i][n] / m[i][i]).collect())
 }
 
 /// The exponential map (rotation vector, axis × angle in radians) of `q`,
