@@ -92,3 +92,14 @@ pub(crate) fn read_file(path: &std::path::Path) -> Result<Vec<u8>> {
         source,
     })
 }
+
+/// A syntax error at byte `offset`, with 1-based line and column.
+pub(crate) fn syntax_error(text: &[u8], offset: usize, message: String) -> MotionError {
+    let offset = offset.min(text.len());
+    let line_start = memchr::memrchr(b'\n', &text[..offset]).map_or(0, |i| i + 1);
+    MotionError::Syntax {
+        line: memchr::memchr_iter(b'\n', &text[..offset]).count() + 1,
+        column: offset - line_start + 1,
+        message,
+    }
+}
