@@ -14,6 +14,8 @@
 //!
 //! # Entry points
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
+//! - [`read_asf_amc`] / [`parse_asf`] + [`parse_amc`]: CMU's ASF/AMC files,
+//!   as a [`Motion`] whose FK is the ASF's own.
 //! - [`fk_all`], [`fk_into`]: world transforms of every joint and end site.
 //! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
 //!
@@ -34,6 +36,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod asf;
 mod bvh;
 mod error;
 mod fk;
@@ -43,6 +46,10 @@ mod rotation;
 mod skeleton;
 mod unit;
 
+pub use asf::{
+    parse_amc, parse_asf, read_asf, read_asf_amc, AngleUnit, Asf, AsfBone, AsfReadOptions, AsfRoot,
+    AsfUnits, Dof, AMC_DEFAULT_FPS,
+};
 pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
