@@ -5,6 +5,7 @@
 //! Reading then writing without conversion is lossless: every number is
 //! printed in the shortest form that parses back to the same f64.
 
+use crate::error::syntax_error;
 use crate::number::{parse_f64, parse_f64_at, push_f64};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use crate::unit::Unit;
@@ -210,14 +211,16 @@ impl<'a> Parser<'a> {
                 let t = self.next_token()?;
                 match Channel::from_bvh_name(self.slice(t)) {
                     Some(c) => channels.push(c),
-                    None => return Err(self.error_at(
-                        t.0,
-                        format!(
+                    None => {
+                        return Err(self.error_at(
+                            t.0,
+                            format!(
                             "expected {n} channel names after CHANNELS {n}, found '{}' as name {}",
                             self.show(t),
                             i + 1
                         ),
-                    )),
+                        ))
+                    }
                 }
             }
         }
@@ -316,17 +319,6 @@ impl<'a> Parser<'a> {
 
     fn error_at(&self, offset: usize, message: String) -> MotionError {
         syntax_error(self.text, offset, message)
-    }
-}
-
-/// A syntax error at byte `offset`, with 1-based line and column.
-pub(crate) fn syntax_error(text: &[u8], offset: usize, message: String) -> MotionError {
-    let offset = offset.min(text.len());
-    let line_start = memchr::memrchr(b'\n', &text[..offset]).map_or(0, |i| i + 1);
-    MotionError::Syntax {
-        line: memchr::memchr_iter(b'\n', &text[..offset]).count() + 1,
-        column: offset - line_start + 1,
-        message,
     }
 }
 
