@@ -159,9 +159,13 @@ fn closest_euler(axes: &[Axis], q: DQuat) -> Vec<f64> {
 pub fn expmap_from_quat(q: DQuat) -> DVec3 {
     let v = DVec3::new(q.x, q.y, q.z);
     let s = v.length();
-    if s < 1e-12 {
+    if s < 1e-12 && q.w > 0.0 {
         // First-order: θ ≈ 2s/w, axis v/s.
         return v * (2.0 / q.w);
+    }
+    if s == 0.0 {
+        // −1: a full turn about an axis nobody can tell.
+        return DVec3::ZERO;
     }
     v * (2.0 * s.atan2(q.w) / s)
 }
@@ -176,23 +180,32 @@ pub fn quat_from_expmap(v: DVec3) -> DQuat {
 }
 
 /// Exponential maps of a rotation track relative to `reference`
-/// (`log(reference⁻¹ · q_t)`), made continuous over time: each quaternion's
-/// sign is chosen to be closest to the previous one, so the vectors have no
-/// jumps where the angle passes π.
+/// (`log(reference⁻¹ · q_t)`), made continuous over time: each vector is
+/// the one, among those adding whole turns about its axis, closest to the
+/// previous vector, so there are no jumps where the angle passes π or 2π.
 pub fn continuous_expmaps(track: &[DQuat], reference: DQuat) -> Vec<DVec3> {
+    use std::f64::consts::TAU;
     let inv = reference.inverse();
-    let mut prev: Option<DQuat> = None;
+    let mut prev: Option<DVec3> = None;
     track
         .iter()
         .map(|q| {
             let mut r = (inv * *q).normalize();
-            match prev {
-                Some(p) if p.dot(r) < 0.0 => r = -r,
-                None if r.w < 0.0 => r = -r,
-                _ => {}
+            if r.w < 0.0 {
+                r = -r;
             }
-            prev = Some(r);
-            expmap_from_quat(r)
+            let v = expmap_from_quat(r);
+            let out = match prev {
+                None => v,
+                Some(p) => {
+                    // At a full turn the axis is lost; borrow the previous one.
+                    let axis = v.try_normalize().or(p.try_normalize()).unwrap_or(DVec3::X);
+                    let turns = ((p - v).dot(axis) / TAU).round();
+                    v + axis * (turns * TAU)
+                }
+            };
+            prev = Some(out);
+            out
         })
         .collect()
 }
@@ -203,5 +216,99 @@ pub fn make_continuous(track: &mut [DQuat]) {
         if track[i - 1].dot(track[i]) < 0.0 {
             track[i] = -track[i];
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+    use Axis::*;
+
+    const ORDERS: [[Axis; 3]; 6] = [
+        [X, Y, Z],
+        [X, Z, Y],
+        [Y, X, Z],
+        [Y, Z, X],
+        [Z, X, Y],
+        [Z, Y, X],
+    ];
+
+    fn same_rotation(a: DQuat, b: DQuat) -> bool {
+        a.dot(b).abs() > 1.0 - 1e-12
+    }
+
+    #[test]
+    fn composition_is_first_channel_outermost() {
+        // BVH `Zrotation Xrotation Yrotation` is Rz · Rx · Ry: the Y rotation
+        // acts first on a vector.
+        let q = quat_from_euler(&[Z, X, Y], &[0.3, -0.2, 1.1]);
+        let m = glam::DMat3::from_rotation_z(0.3)
+            * glam::DMat3::from_rotation_x(-0.2)
+            * glam::DMat3::from_rotation_y(1.1);
+        let v = DVec3::new(0.3, -1.0, 2.0);
+        assert!((q * v - m * v).length() < 1e-12);
+    }
+
+    proptest! {
+        #[test]
+        fn every_order_decomposes_back(a in -3.1f64..3.1, b in -1.5f64..1.5, c in -3.1f64..3.1, o in 0usize..6) {
+            let axes = ORDERS[o];
+            let q = quat_from_euler(&axes, &[a, b, c]);
+            let e = euler_from_quat(&axes, q, None);
+            prop_assert!(same_rotation(quat_from_euler(&axes, &e), q));
+            prop_assert!((e[0] - a).abs() < 1e-9 && (e[1] - b).abs() < 1e-9 && (e[2] - c).abs() < 1e-9);
+        }
+
+        #[test]
+        fn near_picks_the_continuous_branch(a in -3.0f64..3.0, b in -1.4f64..1.4, c in -3.0f64..3.0, o in 0usize..6, turns in -2i32..3) {
+            // A track that has wound past ±180° keeps winding.
+            let axes = ORDERS[o];
+            let shift = f64::from(turns) * std::f64::consts::TAU;
+            let near = [a + shift, b, c - shift];
+            let q = quat_from_euler(&axes, &[a + 0.01, b, c]);
+            let e = euler_from_quat(&axes, q, Some(&near));
+            prop_assert!(same_rotation(quat_from_euler(&axes, &e), q));
+            prop_assert!((e[0] - near[0] - 0.01).abs() < 1e-6 && (e[2] - near[2]).abs() < 1e-6);
+        }
+
+        #[test]
+        fn expmap_inverts(x in -2.0f64..2.0, y in -2.0f64..2.0, z in -2.0f64..2.0) {
+            let v = DVec3::new(x, y, z);
+            prop_assume!(v.length() < 3.1);
+            prop_assert!((expmap_from_quat(quat_from_expmap(v)) - v).length() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn fewer_axes_fit_what_they_can_express() {
+        let q = quat_from_euler(&[X], &[0.7]);
+        assert!((euler_from_quat(&[X], q, None)[0] - 0.7).abs() < 1e-12);
+        let q = quat_from_euler(&[Z, X], &[-0.4, 0.9]);
+        let e = euler_from_quat(&[Z, X], q, None);
+        assert!(
+            (e[0] + 0.4).abs() < 1e-7 && (e[1] - 0.9).abs() < 1e-7,
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn expmaps_stay_continuous_through_half_turns() {
+        // A steady spin about y from 0 to 3π: the plain log map jumps at π,
+        // the continuous one keeps growing.
+        let track: Vec<DQuat> = (0..=300)
+            .map(|k| DQuat::from_rotation_y(k as f64 * 0.01 * std::f64::consts::PI))
+            .collect();
+        let v = continuous_expmaps(&track, DQuat::IDENTITY);
+        for w in v.windows(2) {
+            assert!((w[1] - w[0]).length() < 0.05, "{:?} → {:?}", w[0], w[1]);
+        }
+        assert!(v
+            .iter()
+            .zip(&track)
+            .all(|(e, q)| same_rotation(quat_from_expmap(*e), *q)));
+        let mut t = track.clone();
+        make_continuous(&mut t);
+        assert!(t.windows(2).all(|w| w[0].dot(w[1]) > 0.0));
     }
 }
