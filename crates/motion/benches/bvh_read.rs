@@ -1,1 +1,3 @@
+//! BVH reading benchmark (placeholder until the criterion benches land).
+
 fn main() {}

@@ -46,7 +46,7 @@ pub fn parse_bvh(text: &[u8], options: BvhReadOptions) -> Result<Motion> {
     let frames = p.frames_header()?;
     let frame_time_tok = p.frame_time_header()?;
     let frame_time = p.number(frame_time_tok)?;
-    if !(frame_time > 0.0) {
+    if frame_time.is_nan() || frame_time <= 0.0 {
         return Err(p.error_at(
             frame_time_tok.0,
             format!("frame time must be positive, found {frame_time}"),

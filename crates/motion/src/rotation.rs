@@ -158,6 +158,8 @@ fn closest_euler(axes: &[Axis], q: DQuat) -> Vec<f64> {
     angles
 }
 
+// Gaussian elimination reads row `c` while writing row `r`: indices say it best.
+#[allow(clippy::needless_range_loop)]
 fn solve_small(mut m: Vec<Vec<f64>>) -> Option<Vec<f64>> {
     let n = m.len();
     for c in 0..n {
