@@ -14,6 +14,8 @@
 //!
 //! # Entry points
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
+//! - [`gltf_bytes`]: glTF 2.0 export (`.glb` or self-contained `.gltf`) of
+//!   a skinned skeleton with its animation.
 //! - [`fk_all`], [`fk_into`]: world transforms of every joint and end site.
 //! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
 //!
@@ -37,6 +39,7 @@
 mod bvh;
 mod error;
 mod fk;
+mod gltf;
 mod motion;
 mod number;
 mod rotation;
@@ -46,6 +49,7 @@ mod unit;
 pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
+pub use gltf::{gltf_bytes, GltfFormat};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
 pub use rotation::{
