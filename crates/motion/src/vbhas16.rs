@@ -195,27 +195,7 @@ type Preset = (&'static str, [&'static str; 16]);
 /// Known naming conventions. Names compare case-insensitively after any
 /// namespace prefix (`mixamorig:`) is dropped.
 const PRESETS: [Preset; 6] = [
-    (
-        "vbhas16",
-        [
-            "Root",
-            "L_Hip",
-            "R_Hip",
-            "Chest",
-            "L_Knee",
-            "R_Knee",
-            "Neck",
-            "L_Shoulder",
-            "R_Shoulder",
-            "L_Ankle",
-            "R_Ankle",
-            "Head",
-            "L_Elbow",
-            "R_Elbow",
-            "L_Wrist",
-            "R_Wrist",
-        ],
-    ),
+    ("vbhas16", VBHAS16_JOINTS),
     (
         "cmu-asf",
         [
