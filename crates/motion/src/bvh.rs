@@ -412,35 +412,40 @@ fn lines(data: &[u8]) -> impl Iterator<Item = (usize, &[u8])> {
     })
 }
 
-/// Parses whole lines of exactly `nch` numbers each; on failure returns the
-/// offset (in `data`) of the line that is wrong.
+/// Parses whole lines of exactly `nch` numbers each (blank lines skipped);
+/// on failure returns the offset (in `data`) of the line that is wrong.
 fn parse_lines(data: &[u8], nch: usize, out: &mut Vec<f64>) -> std::result::Result<(), usize> {
-    for (off, line) in lines(data) {
-        let before = out.len();
-        let mut i = 0;
-        let mut count = 0;
-        loop {
-            // Every control byte counts as a separator here: the line holds
-            // numbers only, so nothing else below ' ' can be meaningful.
-            while i < line.len() && line[i] <= b' ' {
-                i += 1;
-            }
-            if i >= line.len() {
-                break;
-            }
-            match parse_f64_at(line, i) {
-                Some((v, end)) if v.is_finite() && count < nch => {
-                    out.push(v);
-                    i = end;
+    let mut i = 0;
+    let mut line_start = 0;
+    let mut count = 0;
+    loop {
+        // Every control byte separates numbers: a frame line holds numbers
+        // only, so nothing else below ' ' can be meaningful. '\n' also ends
+        // the frame.
+        while i < data.len() && data[i] <= b' ' {
+            if data[i] == b'\n' {
+                if count != 0 && count != nch {
+                    return Err(line_start);
                 }
-                _ => return Err(off),
+                count = 0;
+                line_start = i + 1;
             }
-            count += 1;
+            i += 1;
         }
-        if count != 0 && count != nch {
-            out.truncate(before);
-            return Err(off);
+        if i >= data.len() {
+            break;
         }
+        match parse_f64_at(data, i) {
+            Some((v, end)) if v.is_finite() && count < nch => {
+                out.push(v);
+                i = end;
+            }
+            _ => return Err(line_start),
+        }
+        count += 1;
+    }
+    if count != 0 && count != nch {
+        return Err(line_start);
     }
     Ok(())
 }

@@ -17,8 +17,10 @@ const POW10: [f64; 23] = [
 /// Parses all of `token` as a number. `None` when it is not one entirely.
 #[inline]
 pub(crate) fn parse_f64(token: &[u8]) -> Option<f64> {
-    if let Some(v) = parse_simple_decimal(token) {
-        return Some(v);
+    if let Some((v, end)) = short_decimal_at(token, 0) {
+        if end == token.len() {
+            return Some(v);
+        }
     }
     match fast_float2::parse_partial::<f64, _>(token) {
         Ok((v, used)) if used == token.len() => Some(v),
@@ -32,80 +34,103 @@ pub(crate) fn parse_f64(token: &[u8]) -> Option<f64> {
 /// decimal, which is what makes frame data fast to read.
 #[inline]
 pub(crate) fn parse_f64_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
+    if let Some(done) = short_decimal_at(s, i) {
+        return Some(done);
+    }
+    // Anything else: find the token's end and take the general path.
+    let end = s[i..].iter().position(|&b| b <= b' ').map_or(s.len(), |k| i + k);
+    parse_f64(&s[i..end]).map(|v| (v, end))
+}
+
+/// Clinger's fast path for `[+-]digits[.digits]` ending at a byte ≤ `' '`
+/// (or the end), with at most 19 significant digits: `None` for anything
+/// else, which the caller hands to the general parser.
+#[inline]
+fn short_decimal_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
     let mut j = i;
     let neg = s.get(j) == Some(&b'-');
     if neg || s.get(j) == Some(&b'+') {
         j += 1;
     }
-    let digits_start = j;
-    let mut mantissa: u64 = 0;
-    while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
-        mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
-        j += 1;
-    }
-    let int_digits = j - digits_start;
+    let (mut mantissa, int_digits) = digit_run(s, j);
+    j += int_digits;
     let mut frac_digits = 0;
     if s.get(j) == Some(&b'.') {
         j += 1;
-        let frac_start = j;
-        while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
-            mantissa = mantissa.wrapping_mul(10).wrapping_add(d as u64);
-            j += 1;
-        }
-        frac_digits = j - frac_start;
+        let (frac, n) = digit_run(s, j);
+        j += n;
+        frac_digits = n;
+        // Past 19 digits this wraps, and the count rejects it below.
+        mantissa = mantissa.wrapping_mul(POW10_U64[n.min(19)]).wrapping_add(frac);
     }
     let ends = s.get(j).is_none_or(|&b| b <= b' ');
     let digits = int_digits + frac_digits;
     if ends && digits > 0 && digits <= 19 && frac_digits <= 22 && mantissa <= (1u64 << 53) {
         let v = mantissa as f64 / POW10[frac_digits];
-        return Some((if neg { -v } else { v }, j));
+        // The sign by bit, not by branch: signs in motion data are random,
+        // and a mispredicted branch here costs more than the whole parse.
+        return Some((f64::from_bits(v.to_bits() | (u64::from(neg) << 63)), j));
     }
-    // Anything else: find the token's end and take the general path.
-    let end = s[i..]
-        .iter()
-        .position(|&b| b <= b' ')
-        .map_or(s.len(), |k| i + k);
-    parse_f64(&s[i..end]).map(|v| (v, end))
+    None
 }
 
-/// `[+-]digits[.digits]` with at most 19 significant digits and a
-/// representable fast-path exponent; `None` otherwise (the caller falls back).
+/// 10^0 … 10^19 as integers.
+const POW10_U64: [u64; 20] = {
+    let mut t = [1u64; 20];
+    let mut k = 1;
+    while k < 20 {
+        t[k] = t[k - 1] * 10;
+        k += 1;
+    }
+    t
+};
+
+/// The run of ASCII digits at `s[j..]`: its value (wrapping past 19 digits,
+/// which callers reject by the count) and its length.
+///
+/// Eight bytes at a time where the slice allows (SWAR): classify the bytes,
+/// find the first non-digit, and convert the digits before it with three
+/// multiplications instead of a branch per digit. Frame values are short
+/// decimals ("-13.8102"), so one word almost always holds a whole run.
 #[inline]
-fn parse_simple_decimal(s: &[u8]) -> Option<f64> {
-    let (neg, mut i) = match s.first()? {
-        b'-' => (true, 1),
-        b'+' => (false, 1),
-        _ => (false, 0),
-    };
-    let mut mantissa: u64 = 0;
-    let mut digits = 0u32;
-    let int_start = i;
-    while i < s.len() && s[i].is_ascii_digit() {
-        mantissa = mantissa.wrapping_mul(10).wrapping_add((s[i] - b'0') as u64);
-        i += 1;
-    }
-    digits += (i - int_start) as u32;
-    let mut frac_digits = 0usize;
-    if i < s.len() && s[i] == b'.' {
-        i += 1;
-        let frac_start = i;
-        while i < s.len() && s[i].is_ascii_digit() {
-            mantissa = mantissa.wrapping_mul(10).wrapping_add((s[i] - b'0') as u64);
-            i += 1;
+fn digit_run(s: &[u8], mut j: usize) -> (u64, usize) {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    let start = j;
+    let mut value: u64 = 0;
+    while let Some(word) = s.get(j..j + 8) {
+        let chunk = u64::from_le_bytes([
+            word[0], word[1], word[2], word[3], word[4], word[5], word[6], word[7],
+        ]);
+        // Per byte, with no carries between bytes (each lane ≤ 0x7f + 0x50):
+        // a digit has its high bit clear, is ≥ '0' and < ':'.
+        let low7 = chunk & !HIGH;
+        let ge_0 = low7.wrapping_add(ONES * (0x80 - b'0' as u64));
+        let ge_colon = low7.wrapping_add(ONES * (0x80 - b':' as u64));
+        let digit = !chunk & ge_0 & !ge_colon & HIGH;
+        let n = ((!digit & HIGH).trailing_zeros() / 8) as usize;
+        if n > 0 {
+            let digits = chunk.wrapping_sub(ONES * b'0' as u64) & (u64::MAX >> (64 - 8 * n));
+            // Shift the digits to the high lanes: zero lanes in front are
+            // leading zeros, and all eight lanes convert at once.
+            let mut v = digits << (8 * (8 - n));
+            v = (v.wrapping_mul(10) + (v >> 8)) & 0x00ff_00ff_00ff_00ff;
+            v = (v.wrapping_mul(100) + (v >> 16)) & 0x0000_ffff_0000_ffff;
+            v = v.wrapping_mul(10000) + (v >> 32);
+            value = value
+                .wrapping_mul(POW10_U64[n])
+                .wrapping_add(v & 0xffff_ffff);
         }
-        frac_digits = i - frac_start;
-        digits += frac_digits as u32;
+        j += n;
+        if n < 8 {
+            return (value, j - start);
+        }
     }
-    // Leading zeros do not count against the 19 digits u64 holds exactly, but
-    // keeping the rule simple costs only a fallback on rare inputs.
-    if digits == 0 || digits > 19 || i != s.len() || frac_digits > 22 {
-        return None;
+    while let Some(d) = s.get(j).map(|b| b.wrapping_sub(b'0')).filter(|d| *d <= 9) {
+        value = value.wrapping_mul(10).wrapping_add(d as u64);
+        j += 1;
     }
-    if mantissa > (1u64 << 53) {
-        return None;
-    }
-    let v = mantissa as f64 / POW10[frac_digits];
-    Some(if neg { -v } else { v })
+    (value, j - start)
 }
 
 /// Appends `v` so that it parses back to exactly the same f64 (sign of zero
@@ -188,6 +213,29 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn one_pass_parser_agrees_with_std(
+            int in proptest::option::of(0u64..100_000_000_000),
+            frac in proptest::option::of("[0-9]{0,24}"),
+            neg: bool,
+            tail in "([ \t\r\n][0-9]{0,9})?",
+        ) {
+            let mut s = String::new();
+            if neg { s.push('-'); }
+            if let Some(i) = int { s.push_str(&i.to_string()); }
+            if let Some(f) = &frac { s.push('.'); s.push_str(f); }
+            let text = format!("{s}{tail}");
+            let got = parse_f64_at(text.as_bytes(), 0);
+            match s.parse::<f64>() {
+                Ok(want) if s != "." && s != "-." && s != "-" => {
+                    let (v, end) = got.unwrap();
+                    prop_assert_eq!(v.to_bits(), want.to_bits(), "{}", text);
+                    prop_assert_eq!(end, s.len());
+                }
+                _ => prop_assert!(got.is_none() || s.is_empty(), "{}", text),
+            }
+        }
+
         #[test]
         fn printing_round_trips(v in any::<f64>().prop_filter("finite", |v| v.is_finite())) {
             let s = format_f64(v);
