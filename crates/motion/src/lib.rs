@@ -16,6 +16,10 @@
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
 //! - [`fk_all`], [`fk_into`]: world transforms of every joint and end site.
 //! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
+//! - [`Points3d`]: the `points3d` document (world positions per frame), from
+//!   a motion ([`Points3d::from_motion`]), to and from JSON, to CSV.
+//! - [`read_document`] / [`write_document`]: the `{"vbhas": kind, "version"}`
+//!   envelope every JSON document shares (DESIGN §4).
 //!
 //! # Conventions
 //! Right-handed, Y up; lengths in the skeleton's [`Unit`] in files, metres
@@ -35,19 +39,23 @@
 #![deny(missing_docs)]
 
 mod bvh;
+mod document;
 mod error;
 mod fk;
 mod motion;
 mod number;
+mod points3d;
 mod rotation;
 mod skeleton;
 mod unit;
 
 pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
+pub use document::{check_document_header, read_document, write_document};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
+pub use points3d::{Points3d, Points3dFrame, POINTS3D_KIND, POINTS3D_VERSION};
 pub use rotation::{
     continuous_expmaps, euler_from_quat, expmap_from_quat, make_continuous, quat_from_euler,
     quat_from_expmap, Axis,
