@@ -1,1 +1,3 @@
+//! BVH reading benchmark (not written yet: an empty harness so `cargo bench` builds).
+
 fn main() {}

@@ -46,7 +46,8 @@ pub fn parse_bvh(text: &[u8], options: BvhReadOptions) -> Result<Motion> {
     let frames = p.frames_header()?;
     let frame_time_tok = p.frame_time_header()?;
     let frame_time = p.number(frame_time_tok)?;
-    if !(frame_time > 0.0) {
+    // `number` only returns finite values, so this also covers NaN.
+    if frame_time <= 0.0 {
         return Err(p.error_at(
             frame_time_tok.0,
             format!("frame time must be positive, found {frame_time}"),
@@ -120,7 +121,8 @@ impl<'a> Parser<'a> {
     }
 
     fn peek_is(&mut self, word: &str) -> bool {
-        self.peek().is_some_and(|t| t.eq_ignore_ascii_case(word.as_bytes()))
+        self.peek()
+            .is_some_and(|t| t.eq_ignore_ascii_case(word.as_bytes()))
     }
 
     fn slice(&self, t: Tok) -> &'a [u8] {
@@ -135,7 +137,10 @@ impl<'a> Parser<'a> {
 
     fn expect_keyword(&mut self, word: &str) -> Result<Tok> {
         let t = self.next_token().map_err(|_| {
-            self.error_at(self.text.len(), format!("expected {word}, found end of file"))
+            self.error_at(
+                self.text.len(),
+                format!("expected {word}, found end of file"),
+            )
         })?;
         if !self.slice(t).eq_ignore_ascii_case(word.as_bytes()) {
             return Err(self.error_at(t.0, format!("expected {word}, found '{}'", self.show(t))));
@@ -187,12 +192,18 @@ impl<'a> Parser<'a> {
         if self.peek_is("CHANNELS") {
             self.next_token()?;
             let t = self.next_token()?;
-            let n = match std::str::from_utf8(self.slice(t)).ok().and_then(|s| s.parse::<usize>().ok()) {
+            let n = match std::str::from_utf8(self.slice(t))
+                .ok()
+                .and_then(|s| s.parse::<usize>().ok())
+            {
                 Some(n) if n <= 64 => n,
                 _ => {
                     return Err(self.error_at(
                         t.0,
-                        format!("expected a channel count after CHANNELS, found '{}'", self.show(t)),
+                        format!(
+                            "expected a channel count after CHANNELS, found '{}'",
+                            self.show(t)
+                        ),
                     ))
                 }
             };
@@ -200,16 +211,14 @@ impl<'a> Parser<'a> {
                 let t = self.next_token()?;
                 match Channel::from_bvh_name(self.slice(t)) {
                     Some(c) => channels.push(c),
-                    None => {
-                        return Err(self.error_at(
-                            t.0,
-                            format!(
-                                "expected {n} channel names after CHANNELS {n}, found '{}' as name {}",
-                                self.show(t),
-                                i + 1
-                            ),
-                        ))
-                    }
+                    None => return Err(self.error_at(
+                        t.0,
+                        format!(
+                            "expected {n} channel names after CHANNELS {n}, found '{}' as name {}",
+                            self.show(t),
+                            i + 1
+                        ),
+                    )),
                 }
             }
         }
@@ -277,7 +286,10 @@ impl<'a> Parser<'a> {
             .ok()
             .and_then(|s| s.parse::<usize>().ok())
             .ok_or_else(|| {
-                self.error_at(t.0, format!("expected a frame count, found '{}'", self.show(t)))
+                self.error_at(
+                    t.0,
+                    format!("expected a frame count, found '{}'", self.show(t)),
+                )
             })
     }
 
@@ -287,7 +299,10 @@ impl<'a> Parser<'a> {
         let time = self.next_token()?;
         let w = self.slice(time);
         if !(w.eq_ignore_ascii_case(b"Time:") || w.eq_ignore_ascii_case(b"Time")) {
-            return Err(self.error_at(t.0, format!("expected 'Frame Time:', found 'Frame {}'", self.show(time))));
+            return Err(self.error_at(
+                t.0,
+                format!("expected 'Frame Time:', found 'Frame {}'", self.show(time)),
+            ));
         }
         let mut v = self.next_token()?;
         if self.slice(v) == b":" {
@@ -347,7 +362,9 @@ fn parse_frames(text: &[u8], start: usize, nch: usize, frames: usize) -> Result<
         .map(|w| {
             let chunk = &data[w[0]..w[1]];
             let mut out = Vec::with_capacity(per_chunk_cap(chunk.len()));
-            parse_lines(chunk, nch, &mut out).map(|_| out).map_err(|e| start + w[0] + e)
+            parse_lines(chunk, nch, &mut out)
+                .map(|_| out)
+                .map_err(|e| start + w[0] + e)
         })
         .collect();
     let mut values = Vec::with_capacity(per_chunk_cap(data.len()));
@@ -362,7 +379,9 @@ fn parse_frames(text: &[u8], start: usize, nch: usize, frames: usize) -> Result<
         return Err(syntax_error(
             text,
             text.len(),
-            format!("file ends after {found} of the {frames} frames its header declares (truncated?)"),
+            format!(
+                "file ends after {found} of the {frames} frames its header declares (truncated?)"
+            ),
         ));
     }
     if found > frames {
@@ -439,7 +458,9 @@ fn parse_lines(data: &[u8], nch: usize, out: &mut Vec<f64>) -> std::result::Resu
 fn frame_line_error(text: &[u8], start: usize, at: usize, nch: usize) -> MotionError {
     let line_end = memchr::memchr(b'\n', &text[at..]).map_or(text.len(), |i| at + i);
     let line = &text[at..line_end];
-    let frame = lines(&text[start..at]).filter(|(_, l)| !is_blank(l)).count();
+    let frame = lines(&text[start..at])
+        .filter(|(_, l)| !is_blank(l))
+        .count();
     let mut i = 0;
     let mut count = 0;
     loop {
@@ -519,7 +540,11 @@ pub fn bvh_bytes(motion: &Motion) -> Vec<u8> {
         if j.end_site {
             o.extend_from_slice(b"End Site\n");
         } else {
-            o.extend_from_slice(if j.parent.is_none() { b"ROOT " } else { b"JOINT " });
+            o.extend_from_slice(if j.parent.is_none() {
+                b"ROOT "
+            } else {
+                b"JOINT "
+            });
             o.extend_from_slice(j.name.as_bytes());
             o.push(b'\n');
         }

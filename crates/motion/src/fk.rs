@@ -65,7 +65,11 @@ pub fn fk_into(
     out: &mut [WorldTransform],
 ) -> Result<()> {
     motion.local_transforms_into(k, scratch)?;
-    world_from_local_into(motion.skeleton.joints.iter().map(|j| j.parent), scratch, out)
+    world_from_local_into(
+        motion.skeleton.joints.iter().map(|j| j.parent),
+        scratch,
+        out,
+    )
 }
 
 /// World transforms of every node at frame `k`.

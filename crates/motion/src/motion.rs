@@ -243,7 +243,9 @@ impl Motion {
         }
         let frames = self.frames();
         if frames == 0 {
-            return Err(MotionError::invalid("cannot resample a motion with no frames"));
+            return Err(MotionError::invalid(
+                "cannot resample a motion with no frames",
+            ));
         }
         let span = (frames - 1) as f64 * self.frame_time;
         let new_frames = (span * fps + 1e-9).floor() as usize + 1;

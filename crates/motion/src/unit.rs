@@ -126,7 +126,14 @@ mod tests {
 
     #[test]
     fn parses_and_prints() {
-        for u in [Unit::M, Unit::Cm, Unit::Mm, Unit::In, Unit::Cmu, Unit::Scale(0.05)] {
+        for u in [
+            Unit::M,
+            Unit::Cm,
+            Unit::Mm,
+            Unit::In,
+            Unit::Cmu,
+            Unit::Scale(0.05),
+        ] {
             assert_eq!(u.to_string().parse::<Unit>().unwrap(), u);
         }
         assert!("furlong".parse::<Unit>().is_err());

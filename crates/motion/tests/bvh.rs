@@ -4,7 +4,9 @@ use std::path::PathBuf;
 use vbhas_motion::{bvh_bytes, fk_all, parse_bvh, read_bvh, BvhReadOptions, Unit};
 
 fn fixture(rel: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../fixtures").join(rel)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
 }
 
 fn all_bvh_fixtures() -> Vec<PathBuf> {
@@ -18,7 +20,11 @@ fn all_bvh_fixtures() -> Vec<PathBuf> {
         }
     }
     out.sort();
-    assert!(out.len() >= 14, "expected the shipped BVH fixtures, found {}", out.len());
+    assert!(
+        out.len() >= 14,
+        "expected the shipped BVH fixtures, found {}",
+        out.len()
+    );
     out
 }
 
@@ -41,7 +47,10 @@ fn fk_matches_the_bvh_toolbox_oracle() {
         assert!((vals[0] - k as f64 * m.frame_time).abs() < 1e-4);
         for (col, name) in header.iter().enumerate().skip(1) {
             let (joint, axis) = name.rsplit_once('.').unwrap();
-            let j = m.skeleton.index_of(joint).unwrap_or_else(|| panic!("no node {joint}"));
+            let j = m
+                .skeleton
+                .index_of(joint)
+                .unwrap_or_else(|| panic!("no node {joint}"));
             let a = match axis {
                 "x" => 0,
                 "y" => 1,
@@ -56,7 +65,10 @@ fn fk_matches_the_bvh_toolbox_oracle() {
     assert_eq!(frames, 101);
     // Every joint and end site, three coordinates each.
     assert_eq!(checked, 101 * nodes * 3);
-    assert!(worst < 1e-4, "largest deviation from the oracle: {worst} cm");
+    assert!(
+        worst < 1e-4,
+        "largest deviation from the oracle: {worst} cm"
+    );
     eprintln!("walk01 FK: largest deviation from the oracle {worst:.3e} cm");
 }
 
@@ -65,9 +77,19 @@ fn every_fixture_round_trips_losslessly() {
     for path in all_bvh_fixtures() {
         let m = read_bvh(&path, BvhReadOptions::default()).unwrap();
         let text = bvh_bytes(&m);
-        let back = parse_bvh(&text, BvhReadOptions { unit: Some(m.skeleton.unit) })
-            .unwrap_or_else(|e| panic!("{}: rewritten file does not parse: {e}", path.display()));
-        assert_eq!(back.skeleton.joints, m.skeleton.joints, "{}", path.display());
+        let back = parse_bvh(
+            &text,
+            BvhReadOptions {
+                unit: Some(m.skeleton.unit),
+            },
+        )
+        .unwrap_or_else(|e| panic!("{}: rewritten file does not parse: {e}", path.display()));
+        assert_eq!(
+            back.skeleton.joints,
+            m.skeleton.joints,
+            "{}",
+            path.display()
+        );
         assert_eq!(back.frame_time.to_bits(), m.frame_time.to_bits());
         assert_eq!(back.values.len(), m.values.len());
         for (a, b) in back.values.iter().zip(&m.values) {
@@ -87,7 +109,9 @@ fn sinusoidal_numbers_are_exact() {
     let written = String::from_utf8(bvh_bytes(&m)).unwrap();
     // Every number of the original, in order, equals the written one.
     let numbers = |s: &str| -> Vec<f64> {
-        s.split_whitespace().filter_map(|t| t.parse::<f64>().ok()).collect()
+        s.split_whitespace()
+            .filter_map(|t| t.parse::<f64>().ok())
+            .collect()
     };
     let (a, b) = (numbers(&raw), numbers(&written));
     assert_eq!(a.len(), b.len());
@@ -95,7 +119,13 @@ fn sinusoidal_numbers_are_exact() {
     // Channel 9 (child2's first rotation) is the file's triangle wave:
     // −90° rising 1° a frame to −45° at frame 45, back to −90° at 90, rising again.
     for k in 0..120i32 {
-        let tri = if k <= 45 { k } else if k <= 90 { 90 - k } else { k - 90 };
+        let tri = if k <= 45 {
+            k
+        } else if k <= 90 {
+            90 - k
+        } else {
+            k - 90
+        };
         assert_eq!(m.frame(k as usize)[9], f64::from(tri - 90), "frame {k}");
     }
 }
