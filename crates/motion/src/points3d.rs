@@ -262,6 +262,10 @@ mod tests {
     #[test]
     fn json_round_trips_exactly() -> Result<()> {
         let mut p = toy();
+        // Values whose shortest form serde_json reads back exactly only with
+        // its `float_roundtrip` feature (a 1/0.0416667 s frame rate).
+        p.fps = 1.0 / 0.0416667;
+        p.frames[0].positions[0] = Some(DVec3::new(-9.238720000000001e-9, 1.03511, 0.1 + 0.2));
         p.frames[1].positions[1] = None;
         p.frames[1].confidence[1] = 0.0;
         let text = p.to_json()?;
