@@ -1,2 +1,95 @@
-//! The `vbhas` binary.
-fn main() {}
+//! The `vbhas` binary: parses the command line, runs one subcommand, and
+//! turns its result into an exit status (DESIGN §3).
+//!
+//! Everything that computes lives in the library crates; this crate holds
+//! flag definitions, input and output plumbing ([`io`]) and messages
+//! ([`msg`]). Exit codes: 0 success, 1 the work failed (bad data, no
+//! solution), 2 bad usage (clap's own errors, and [`cmd::UsageError`]).
+
+mod cmd;
+mod io;
+mod msg;
+
+use clap::{Parser, Subcommand};
+use std::io::Write;
+use std::process::ExitCode;
+
+/// Video-based human animation: motion files in, motion files out.
+#[derive(Parser)]
+#[command(name = "vbhas", version, about, propagate_version = true)]
+#[command(after_help = "Examples:\n  \
+    vbhas info walk.bvh\n  \
+    vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
+    vbhas fk walk.bvh --out-unit cm | head -3")]
+struct Cli {
+    /// Print nothing on stderr but errors.
+    #[arg(short, long, global = true, conflicts_with = "verbose")]
+    quiet: bool,
+    /// Explain what is being done (on stderr).
+    #[arg(short, long, global = true)]
+    verbose: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    Info(cmd::info::Args),
+    Convert(cmd::convert::Args),
+    Fk(cmd::fk::Args),
+}
+
+fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Info(args) => cmd::info::run(args),
+        Command::Convert(args) => cmd::convert::run(args),
+        Command::Fk(args) => cmd::fk::run(args),
+    }
+}
+
+fn main() -> ExitCode {
+    // Usage errors and --help exit here, with clap's codes (2 and 0).
+    let cli = Cli::parse();
+    msg::set_level(cli.quiet, cli.verbose);
+    match run(cli.command) {
+        Ok(()) => ExitCode::SUCCESS,
+        // A reader that stopped early (`vbhas fk x.bvh | head`) is not a
+        // failure; say nothing, as ripgrep does.
+        Err(e) if is_broken_pipe(&e) => ExitCode::SUCCESS,
+        Err(e) => {
+            // Not eprintln!: it panics when stderr is closed.
+            let _ = writeln!(std::io::stderr(), "vbhas: {}", error_text(&e));
+            if e.is::<cmd::UsageError>() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
+
+/// The error and its causes, `a: b: c`, as anyhow's `{:#}` prints them, but
+/// skipping a cause whose text the message already ends with: some errors
+/// (e.g. `MotionError::Io`) print their source and also return it from
+/// `source()`, which `{:#}` would show twice.
+fn error_text(e: &anyhow::Error) -> String {
+    let mut text = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if text.ends_with(&c) {
+            continue;
+        }
+        if !text.is_empty() {
+            text.push_str(": ");
+        }
+        text.push_str(&c);
+    }
+    text
+}
+
+fn is_broken_pipe(e: &anyhow::Error) -> bool {
+    e.chain().any(|c| {
+        c.downcast_ref::<std::io::Error>()
+            .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+    })
+}

@@ -1,0 +1,197 @@
+//! Inputs from a path or stdin, outputs to a path or stdout.
+//!
+//! Files are written atomically (DESIGN §3): the bytes go to a temporary file
+//! in the target's directory, which is synced and then renamed over the
+//! target. A run that fails before the rename leaves no partial file, and a
+//! good file already at the target is only ever replaced by a complete one.
+
+use crate::cmd::usage;
+use crate::msg;
+use anyhow::Context;
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use vbhas_motion::{parse_bvh, read_bvh, BvhReadOptions, Motion, MotionError, Unit};
+
+/// Where a primary input comes from.
+pub enum Input {
+    /// Standard input (the argument `-`).
+    Stdin,
+    /// A file.
+    Path(PathBuf),
+}
+
+impl Input {
+    /// `-` is stdin, anything else a path.
+    pub fn from_arg(arg: &Path) -> Input {
+        if arg.as_os_str() == "-" {
+            Input::Stdin
+        } else {
+            Input::Path(arg.to_path_buf())
+        }
+    }
+
+    /// The name errors and messages use.
+    pub fn name(&self) -> PathBuf {
+        match self {
+            Input::Stdin => PathBuf::from("<stdin>"),
+            Input::Path(p) => p.clone(),
+        }
+    }
+}
+
+/// Where a primary output goes.
+pub enum Output {
+    /// Standard output (no `-o`, or `-o -`).
+    Stdout,
+    /// A file, written atomically.
+    Path(PathBuf),
+}
+
+impl Output {
+    /// `None` or `-` is stdout, anything else a path.
+    pub fn from_arg(arg: Option<&Path>) -> Output {
+        match arg {
+            None => Output::Stdout,
+            Some(p) if p.as_os_str() == "-" => Output::Stdout,
+            Some(p) => Output::Path(p.to_path_buf()),
+        }
+    }
+
+    /// Writes all of `bytes`: to stdout, or atomically to the file.
+    pub fn write(&self, bytes: &[u8]) -> anyhow::Result<()> {
+        match self {
+            Output::Stdout => {
+                let mut out = std::io::stdout().lock();
+                out.write_all(bytes)
+                    .and_then(|()| out.flush())
+                    .context("cannot write to stdout")
+            }
+            Output::Path(path) => {
+                write_atomic(path, bytes)?;
+                msg::info(format_args!(
+                    "wrote {} ({} bytes)",
+                    path.display(),
+                    bytes.len()
+                ));
+                Ok(())
+            }
+        }
+    }
+}
+
+/// Writes `bytes` to a temporary file beside `path` and renames it onto
+/// `path`. On any error the temporary file is removed and `path` is left as
+/// it was.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(".vbhas-").suffix(".tmp");
+    // tempfile creates 0600 files; ask for 0666 so the umask decides, as it
+    // would for a file created directly.
+    #[cfg(unix)]
+    let mode = {
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::Permissions::from_mode(0o666)
+    };
+    #[cfg(unix)]
+    builder.permissions(mode);
+    let mut tmp = builder
+        .tempfile_in(dir)
+        .with_context(|| format!("{}: cannot create a temporary file", path.display()))?;
+    // Replacing a file keeps its permissions.
+    if let Ok(meta) = std::fs::metadata(path) {
+        let _ = tmp.as_file().set_permissions(meta.permissions());
+    }
+    tmp.write_all(bytes)
+        .and_then(|()| tmp.as_file().sync_all())
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| e.error)
+        .with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
+
+/// How to read a motion: the primary input and its secondary flags.
+pub struct MotionSource<'a> {
+    /// The motion file, or stdin.
+    pub input: &'a Input,
+    /// The ASF skeleton of an AMC input.
+    pub asf: Option<&'a Path>,
+    /// The unit the user gave, overriding inference.
+    pub unit: Option<Unit>,
+}
+
+impl MotionSource<'_> {
+    /// Reads the motion: BVH from a file or stdin, or AMC with its ASF.
+    pub fn read(&self) -> anyhow::Result<Motion> {
+        let options = BvhReadOptions { unit: self.unit };
+        let motion = match (self.input, self.asf) {
+            (Input::Stdin, Some(_)) => {
+                return Err(usage(
+                    "--asf needs the AMC file as a path; stdin carries BVH only",
+                ))
+            }
+            (Input::Path(_), Some(_)) => {
+                anyhow::bail!("reading ASF/AMC (--asf) is not yet supported")
+            }
+            (Input::Path(p), None) if has_extension(p, "amc") => {
+                return Err(usage(format!(
+                    "{}: an AMC file needs its skeleton: add --asf FILE.asf",
+                    p.display()
+                )))
+            }
+            (Input::Path(p), None) if has_extension(p, "asf") => {
+                return Err(usage(format!(
+                    "{}: an ASF file is a skeleton only; give the AMC motion and --asf {}",
+                    p.display(),
+                    p.display()
+                )))
+            }
+            (Input::Path(p), None) => read_bvh(p, options)?,
+            (Input::Stdin, None) => {
+                let mut bytes = Vec::new();
+                std::io::stdin()
+                    .lock()
+                    .read_to_end(&mut bytes)
+                    .map_err(|source| MotionError::Io {
+                        path: self.input.name(),
+                        source,
+                    })?;
+                parse_bvh(&bytes, options).map_err(|e| e.in_file(self.input.name()))?
+            }
+        };
+        self.explain_unit(&motion);
+        Ok(motion)
+    }
+
+    fn explain_unit(&self, motion: &Motion) {
+        let sk = &motion.skeleton;
+        if !sk.unit_inferred {
+            return;
+        }
+        let height = sk.rest_height();
+        if Unit::infer_from_height(height).is_none() {
+            msg::warn(format_args!(
+                "{}: a rest height of {height:.3} file units fits no unit for a person; \
+                 reading it as cm (give --unit to choose)",
+                self.input.name().display()
+            ));
+        } else {
+            msg::info(format_args!(
+                "{}: unit {} inferred from a rest height of {height:.3} file units",
+                self.input.name().display(),
+                sk.unit
+            ));
+        }
+    }
+}
+
+/// Whether `path` ends in `.ext`, in any case.
+pub fn has_extension(path: &Path, ext: &str) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(ext))
+}

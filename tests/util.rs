@@ -1,0 +1,57 @@
+//! Helpers shared by the end-to-end tests: fixtures, the built binary, and
+//! scratch directories.
+
+use assert_cmd::Command;
+use std::path::{Path, PathBuf};
+use vbhas_motion::{read_bvh, BvhReadOptions, Motion};
+
+/// A file under the repository's `fixtures/`.
+pub fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
+}
+
+/// The `vbhas` binary this test run built.
+pub fn vbhas() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_vbhas"))
+}
+
+/// A fresh scratch directory, removed when dropped.
+pub fn scratch() -> tempfile::TempDir {
+    tempfile::tempdir().expect("cannot create a scratch directory")
+}
+
+/// A fixture read by the library, as the binary should read it.
+pub fn motion(rel: &str) -> Motion {
+    read_bvh(&fixture(rel), BvhReadOptions::default()).expect("fixture reads")
+}
+
+/// The command's stdout as UTF-8.
+pub fn stdout_of(out: &std::process::Output) -> String {
+    String::from_utf8(out.stdout.clone()).expect("stdout is UTF-8")
+}
+
+/// Parses CSV text with a header into (header, rows of numbers).
+pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .expect("a header row")
+        .split(',')
+        .map(|s| s.trim().to_string())
+        .collect();
+    let rows = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            l.split(',')
+                .map(|v| {
+                    v.trim()
+                        .parse()
+                        .unwrap_or_else(|_| panic!("not a number: {v:?}"))
+                })
+                .collect()
+        })
+        .collect();
+    (header, rows)
+}
