@@ -211,14 +211,16 @@ impl<'a> Parser<'a> {
                 let t = self.next_token()?;
                 match Channel::from_bvh_name(self.slice(t)) {
                     Some(c) => channels.push(c),
-                    None => return Err(self.error_at(
-                        t.0,
-                        format!(
+                    None => {
+                        return Err(self.error_at(
+                            t.0,
+                            format!(
                             "expected {n} channel names after CHANNELS {n}, found '{}' as name {}",
                             self.show(t),
                             i + 1
                         ),
-                    )),
+                        ))
+                    }
                 }
             }
         }
