@@ -5,7 +5,8 @@
 //! Reading then writing without conversion is lossless: every number is
 //! printed in the shortest form that parses back to the same f64.
 
-use crate::number::{parse_f64, push_f64};
+use crate::error::syntax_error;
+use crate::number::{parse_f64, parse_f64_at, push_f64};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use crate::unit::Unit;
 use crate::{Motion, MotionError, Result};
@@ -46,7 +47,6 @@ pub fn parse_bvh(text: &[u8], options: BvhReadOptions) -> Result<Motion> {
     let frames = p.frames_header()?;
     let frame_time_tok = p.frame_time_header()?;
     let frame_time = p.number(frame_time_tok)?;
-    // `number` only returns finite values, so this also covers NaN.
     if frame_time <= 0.0 {
         return Err(p.error_at(
             frame_time_tok.0,
@@ -322,17 +322,6 @@ impl<'a> Parser<'a> {
     }
 }
 
-/// A syntax error at byte `offset`, with 1-based line and column.
-pub(crate) fn syntax_error(text: &[u8], offset: usize, message: String) -> MotionError {
-    let offset = offset.min(text.len());
-    let line_start = memchr::memrchr(b'\n', &text[..offset]).map_or(0, |i| i + 1);
-    MotionError::Syntax {
-        line: memchr::memchr_iter(b'\n', &text[..offset]).count() + 1,
-        column: offset - line_start + 1,
-        message,
-    }
-}
-
 /// Below this many bytes of frame data, splitting across threads costs more
 /// than it saves.
 const PARALLEL_MIN_BYTES: usize = 256 * 1024;
@@ -431,18 +420,19 @@ fn parse_lines(data: &[u8], nch: usize, out: &mut Vec<f64>) -> std::result::Resu
         let mut i = 0;
         let mut count = 0;
         loop {
-            while i < line.len() && is_space(line[i]) {
+            // Every control byte counts as a separator here: the line holds
+            // numbers only, so nothing else below ' ' can be meaningful.
+            while i < line.len() && line[i] <= b' ' {
                 i += 1;
             }
             if i >= line.len() {
                 break;
             }
-            let s = i;
-            while i < line.len() && !is_space(line[i]) {
-                i += 1;
-            }
-            match parse_f64(&line[s..i]) {
-                Some(v) if v.is_finite() && count < nch => out.push(v),
+            match parse_f64_at(line, i) {
+                Some((v, end)) if v.is_finite() && count < nch => {
+                    out.push(v);
+                    i = end;
+                }
                 _ => return Err(off),
             }
             count += 1;

@@ -14,6 +14,10 @@
 //!
 //! # Entry points
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
+//! - [`read_asf_amc`] / [`parse_asf`] + [`parse_amc`]: CMU's ASF/AMC files,
+//!   as a [`Motion`] whose FK is the ASF's own.
+//! - [`gltf_bytes`]: glTF 2.0 export (`.glb` or self-contained `.gltf`) of
+//!   a skinned skeleton with its animation.
 //! - [`fk_all`], [`fk_into`]: world transforms of every joint and end site.
 //! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
 //! - [`Points3d`]: the `points3d` document (world positions per frame), from
@@ -38,21 +42,29 @@
 //! ```
 #![deny(missing_docs)]
 
+mod asf;
 mod bvh;
 mod document;
 mod error;
 mod fk;
+mod gltf;
 mod motion;
 mod number;
 mod points3d;
 mod rotation;
 mod skeleton;
 mod unit;
+mod vbhas16;
 
+pub use asf::{
+    parse_amc, parse_asf, read_asf, read_asf_amc, AngleUnit, Asf, AsfBone, AsfReadOptions, AsfRoot,
+    AsfUnits, Dof, AMC_DEFAULT_FPS,
+};
 pub use bvh::{bvh_bytes, parse_bvh, read_bvh, write_bvh, BvhReadOptions};
 pub use document::{check_document_header, read_document, write_document};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
+pub use gltf::{gltf_bytes, GltfFormat};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
 pub use points3d::{Points3d, Points3dFrame, POINTS3D_KIND, POINTS3D_VERSION};
@@ -62,3 +74,4 @@ pub use rotation::{
 };
 pub use skeleton::{Channel, Joint, Skeleton};
 pub use unit::Unit;
+pub use vbhas16::{retarget_vbhas16, vbhas16_skeleton, JointMap, VBHAS16_JOINTS, VBHAS16_PARENTS};
