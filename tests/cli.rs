@@ -480,6 +480,8 @@ fn bad_usage_exits_2() {
         &["convert", w],                  // stdout needs --to
         &["convert", w, "-o", "out.xyz"], // unknown extension
         &["convert", w, "--to", "points3d", "--out-unit", "cm"],
+        &["convert", w, "--to", "glb", "--out-unit", "cm"],
+        &["convert", w, "--to", "bvh", "--skeleton", "vbhas15"],
         &["convert", w, "--to", "bvh", "--frames", "abc"],
         &["convert", w, "--to", "bvh", "--fps", "0"],
         &["convert", w, "--to", "bvh", "--unit", "furlong"],
@@ -510,38 +512,156 @@ fn every_subcommand_help_shows_an_example_pipeline() {
     }
 }
 
-/// Until the ASF/AMC reader, glTF export and retargeting land, their flags
-/// fail clearly (exit 1) instead of doing something else.
+// ---- ASF/AMC, glTF, vbhas16 ----------------------------------------------
+
 #[test]
-fn unlanded_features_say_not_yet_supported() {
-    let dir = scratch();
-    let walk = fixture(WALK);
+fn info_and_convert_read_amc_with_its_asf() {
     let amc = fixture("cmu-misc/01_01.amc");
     let asf = fixture("cmu-misc/01.asf");
-    let cases: Vec<Vec<&str>> = vec![
-        vec!["convert", path_str(&walk), "-o", "OUT.glb"],
-        vec!["convert", path_str(&walk), "-o", "OUT.gltf"],
-        vec![
+    let i = info_json(&[path_str(&amc), "--asf", path_str(&asf)]);
+    // The ASF's `:units length 0.45` is CMU's unit, given by the file.
+    assert_eq!(i.unit, "cmu");
+    assert!(!i.unit_inferred);
+    assert_eq!(i.frames, 2751);
+    assert_eq!(i.fps, 120.0);
+    assert!((1.4..1.9).contains(&i.height_m), "height {} m", i.height_m);
+    // AMC to BVH keeps the motion: FK of the BVH equals FK of the AMC.
+    let dir = scratch();
+    let bvh = dir.path().join("01_01.bvh");
+    vbhas()
+        .args([
             "convert",
-            path_str(&walk),
+            path_str(&amc),
+            "--asf",
+            path_str(&asf),
+            "-o",
+            path_str(&bvh),
+        ])
+        .assert()
+        .success();
+    let from_amc = vbhas()
+        .args(["fk", path_str(&amc), "--asf", path_str(&asf)])
+        .output()
+        .unwrap();
+    let from_bvh = vbhas().args(["fk", path_str(&bvh)]).output().unwrap();
+    assert!(from_amc.status.success() && from_bvh.status.success());
+    let (ha, a) = parse_csv(&stdout_of(&from_amc));
+    let (hb, b) = parse_csv(&stdout_of(&from_bvh));
+    assert_eq!(ha, hb);
+    assert_eq!(a.len(), 2751);
+    let worst = a
+        .iter()
+        .flatten()
+        .zip(b.iter().flatten())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 1e-9, "AMC vs its BVH: {worst} m");
+}
+
+#[test]
+fn amc_needs_its_asf() {
+    let amc = fixture("cmu-misc/01_01.amc");
+    let asf = fixture("cmu-misc/01.asf");
+    vbhas()
+        .args(["info", path_str(&amc)])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--asf"));
+    vbhas()
+        .args(["info", "-", "--asf", path_str(&asf)])
+        .pipe_stdin(&amc)
+        .unwrap()
+        .assert()
+        .code(2);
+    vbhas()
+        .args(["info", path_str(&amc), "--asf", "no-such.asf"])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("no-such.asf"));
+}
+
+#[test]
+fn convert_writes_gltf_and_glb() {
+    let dir = scratch();
+    let input = motion(WALK);
+    for (ext, magic) in [("glb", &b"glTF"[..]), ("gltf", &b"{"[..])] {
+        let out = dir.path().join(format!("walk.{ext}"));
+        vbhas()
+            .args(["convert", path_str(&fixture(WALK)), "-o", path_str(&out)])
+            .assert()
+            .success();
+        let bytes = std::fs::read(&out).unwrap();
+        assert!(bytes.starts_with(magic), "{ext}");
+        assert!(
+            bytes == vbhas_motion::gltf_bytes(&input, format_of(ext)).unwrap(),
+            "{ext}"
+        );
+        let (doc, buffers, _) = gltf::import_slice(&bytes).expect("a valid glTF");
+        assert_eq!(doc.animations().count(), 1, "{ext}");
+        assert_eq!(doc.skins().next().unwrap().joints().count(), 24, "{ext}");
+        assert_eq!(buffers.len(), 1, "{ext}");
+    }
+    // `--to` over stdout gives the same bytes.
+    let out = vbhas()
+        .args(["convert", path_str(&fixture(WALK)), "--to", "glb"])
+        .output()
+        .unwrap();
+    assert!(out.stdout == vbhas_motion::gltf_bytes(&input, format_of("glb")).unwrap());
+}
+
+fn format_of(ext: &str) -> vbhas_motion::GltfFormat {
+    vbhas_motion::GltfFormat::from_path(Path::new(&format!("x.{ext}"))).unwrap()
+}
+
+#[test]
+fn convert_retargets_onto_vbhas16() {
+    let dir = scratch();
+    let out = dir.path().join("walk16.json");
+    vbhas()
+        .args(["convert", path_str(&fixture(WALK)), "--skeleton", "vbhas16"])
+        .args(["-o", path_str(&out)])
+        .assert()
+        .success();
+    let p = Points3d::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(p.frames.len(), 101);
+    for name in vbhas_motion::VBHAS16_JOINTS {
+        assert!(
+            p.joints.iter().any(|j| j == name),
+            "no {name} in {:?}",
+            p.joints
+        );
+    }
+    // The binary gives exactly the library's retargeting...
+    let lib = vbhas_motion::retarget_vbhas16(&motion(WALK), None).unwrap();
+    assert_eq!(p, Points3d::from_motion(&lib));
+    // ...and its wrist follows the source's hand, within what a rigid
+    // 16-joint skeleton can reach (the library's own bound: 6% of height).
+    let src = Points3d::from_motion(&motion(WALK));
+    let (w16, wsrc) = (
+        p.joints.iter().position(|j| j == "L_Wrist").unwrap(),
+        src.joints.iter().position(|j| j == "LeftHand").unwrap(),
+    );
+    for k in [0, 50, 100] {
+        let d = (p.position(k, w16).unwrap() - src.position(k, wsrc).unwrap()).length();
+        assert!(d < 0.06 * 1.85, "frame {k}: L_Wrist {d} m from LeftHand");
+    }
+    // A skeleton with no human joint names fails, saying what is missing.
+    vbhas()
+        .args([
+            "-q",
+            "convert",
+            path_str(&fixture("cmu-misc/sinusoidal.bvh")),
+        ])
+        .args([
             "--skeleton",
             "vbhas16",
             "-o",
-            "OUT.bvh",
-        ],
-        vec!["info", path_str(&amc), "--asf", path_str(&asf)],
-    ];
-    for args in cases {
-        let out = dir.path().join("out");
-        let args: Vec<String> = args
-            .iter()
-            .map(|a| a.replace("OUT", path_str(&out)))
-            .collect();
-        vbhas()
-            .args(&args)
-            .assert()
-            .code(1)
-            .stderr(predicate::str::contains("not yet supported"));
-    }
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+            path_str(&dir.path().join("x.bvh")),
+        ])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains(
+            "sinusoidal.bvh: cannot map skeleton onto vbhas16",
+        ));
+    assert!(!dir.path().join("x.bvh").exists());
 }

@@ -10,7 +10,9 @@ use crate::msg;
 use anyhow::Context;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
-use vbhas_motion::{parse_bvh, read_bvh, BvhReadOptions, Motion, MotionError, Unit};
+use vbhas_motion::{
+    parse_bvh, read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion, MotionError, Unit,
+};
 
 /// Where a primary input comes from.
 pub enum Input {
@@ -125,7 +127,8 @@ pub struct MotionSource<'a> {
 }
 
 impl MotionSource<'_> {
-    /// Reads the motion: BVH from a file or stdin, or AMC with its ASF.
+    /// Reads the motion: BVH from a file or stdin, or AMC with its ASF (at
+    /// CMU's 120 fps, as AMC stores no rate).
     pub fn read(&self) -> anyhow::Result<Motion> {
         let options = BvhReadOptions { unit: self.unit };
         let motion = match (self.input, self.asf) {
@@ -134,8 +137,12 @@ impl MotionSource<'_> {
                     "--asf needs the AMC file as a path; stdin carries BVH only",
                 ))
             }
-            (Input::Path(_), Some(_)) => {
-                anyhow::bail!("reading ASF/AMC (--asf) is not yet supported")
+            (Input::Path(amc), Some(asf)) => {
+                let options = AsfReadOptions {
+                    unit: self.unit,
+                    fps: None,
+                };
+                read_asf_amc(asf, amc, options)?
             }
             (Input::Path(p), None) if has_extension(p, "amc") => {
                 return Err(usage(format!(

@@ -5,7 +5,9 @@ use super::{parse_fps, usage, FrameRange, MotionInput};
 use crate::io::{has_extension, Output};
 use crate::msg;
 use std::path::{Path, PathBuf};
-use vbhas_motion::{bvh_bytes, MotionError, Points3d, Unit};
+use vbhas_motion::{
+    bvh_bytes, gltf_bytes, retarget_vbhas16, GltfFormat, MotionError, Points3d, Unit,
+};
 
 /// Convert a motion to BVH, glTF, points3d JSON or CSV.
 ///
@@ -18,6 +20,7 @@ use vbhas_motion::{bvh_bytes, MotionError, Points3d, Unit};
     vbhas convert walk.bvh -o walk.glb\n  \
     vbhas convert walk.bvh --frames 120:240 --fps 30 --out-unit m -o step.bvh\n  \
     vbhas convert walk.bvh -o walk_pos.csv --out-unit cm\n  \
+    vbhas convert 01_01.amc --asf 01.asf --skeleton vbhas16 -o 01_01_16.bvh\n  \
     cat walk.bvh | vbhas convert - --to points3d | jq .fps"
 )]
 pub struct Args {
@@ -41,7 +44,8 @@ pub struct Args {
     /// Keep frames A..B only: 0-based, half-open; `A:` and `:B` allowed.
     #[arg(long, value_name = "A:B")]
     pub frames: Option<FrameRange>,
-    /// Retarget onto a canonical skeleton.
+    /// Retarget onto a canonical skeleton, mapping joints by their names
+    /// (CMU ASF and BVH, 3ds Max, Mixamo and Unity-humanoid conventions).
     #[arg(long, value_enum, value_name = "NAME")]
     pub skeleton: Option<TargetSkeleton>,
 }
@@ -106,10 +110,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "--out-unit applies to bvh and csv output; glTF and points3d are always metres",
         ));
     }
-    // Refuse what cannot be done yet before reading anything.
-    if args.skeleton.is_some() {
-        anyhow::bail!("--skeleton vbhas16 (retargeting) is not yet supported");
-    }
 
     let name = args.input.source().name();
     let in_file = |e: MotionError| e.in_file(&name);
@@ -120,6 +120,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if let Some(fps) = args.fps {
         motion = motion.resample(fps).map_err(in_file)?;
+    }
+    if let Some(TargetSkeleton::Vbhas16) = args.skeleton {
+        motion = retarget_vbhas16(&motion, None).map_err(in_file)?;
     }
     msg::info(format_args!(
         "{}: {} frames at {} fps",
@@ -136,9 +139,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .to_csv(args.out_unit.unwrap_or(Unit::M))
             .into_bytes(),
         Format::Points3d => Points3d::from_motion(&motion).to_json()?.into_bytes(),
-        Format::Glb | Format::Gltf => {
-            anyhow::bail!("glTF output (.glb, .gltf) is not yet supported")
-        }
+        Format::Glb => gltf_bytes(&motion, GltfFormat::Glb).map_err(in_file)?,
+        Format::Gltf => gltf_bytes(&motion, GltfFormat::Gltf).map_err(in_file)?,
     };
     output.write(&bytes)
 }
