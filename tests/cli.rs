@@ -391,6 +391,11 @@ fn bad_input_fails_naming_the_file_and_writes_nothing() {
         );
         assert!(err.contains(want), "{case}: expected '{want}' in: {err}");
         assert_eq!(err.lines().count(), 1, "{case}: one message, once: {err}");
+        let raw = err.trim_end().chars().any(char::is_control);
+        assert!(
+            !raw,
+            "{case}: control characters reach the terminal: {err:?}"
+        );
         assert!(!out.exists(), "{case}: left an output file");
         for fk in [["fk", "--json"], ["fk", "--out-unit=m"]] {
             vbhas()

@@ -84,7 +84,15 @@ fn error_text(e: &anyhow::Error) -> String {
         }
         text.push_str(&c);
     }
-    text
+    // Messages quote bytes from the input; keep control characters (escape
+    // sequences in a garbage file) from reaching the terminal raw.
+    text.chars()
+        .flat_map(|ch| {
+            let escaped = ch.is_control().then(|| ch.escape_default());
+            let plain = (!ch.is_control()).then_some(ch);
+            escaped.into_iter().flatten().chain(plain)
+        })
+        .collect()
 }
 
 fn is_broken_pipe(e: &anyhow::Error) -> bool {
