@@ -138,7 +138,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Format::Csv => Points3d::from_motion(&motion)
             .to_csv(args.out_unit.unwrap_or(Unit::M))
             .into_bytes(),
-        Format::Points3d => Points3d::from_motion(&motion).to_json()?.into_bytes(),
+        Format::Points3d => Points3d::from_motion(&motion)
+            .to_json()
+            .map_err(in_file)?
+            .into_bytes(),
         Format::Glb => gltf_bytes(&motion, GltfFormat::Glb).map_err(in_file)?,
         Format::Gltf => gltf_bytes(&motion, GltfFormat::Gltf).map_err(in_file)?,
     };
