@@ -38,7 +38,10 @@ pub(crate) fn parse_f64_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
         return Some(done);
     }
     // Anything else: find the token's end and take the general path.
-    let end = s[i..].iter().position(|&b| b <= b' ').map_or(s.len(), |k| i + k);
+    let end = s[i..]
+        .iter()
+        .position(|&b| b <= b' ')
+        .map_or(s.len(), |k| i + k);
     parse_f64(&s[i..end]).map(|v| (v, end))
 }
 
@@ -61,7 +64,9 @@ fn short_decimal_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
         j += n;
         frac_digits = n;
         // Past 19 digits this wraps, and the count rejects it below.
-        mantissa = mantissa.wrapping_mul(POW10_U64[n.min(19)]).wrapping_add(frac);
+        mantissa = mantissa
+            .wrapping_mul(POW10_U64[n.min(19)])
+            .wrapping_add(frac);
     }
     let ends = s.get(j).is_none_or(|&b| b <= b' ');
     let digits = int_digits + frac_digits;
