@@ -670,3 +670,80 @@ fn convert_retargets_onto_vbhas16() {
         ));
     assert!(!dir.path().join("x.bvh").exists());
 }
+
+#[test]
+fn a_joint_map_document_maps_any_skeleton() {
+    // Name sinusoidal.bvh's four-joint chain as if it were a body: a map
+    // that names every vbhas16 joint works, the result's root follows the
+    // source root, and a map naming a joint the file lacks fails, saying so.
+    let dir = scratch();
+    let names = [
+        ("Root", "base"),
+        ("L_Hip", "child1"),
+        ("R_Hip", "child1"),
+        ("Chest", "child1"),
+        ("L_Knee", "child2"),
+        ("R_Knee", "child2"),
+        ("Neck", "child2"),
+        ("L_Shoulder", "child2"),
+        ("R_Shoulder", "child2"),
+        ("L_Ankle", "child3"),
+        ("R_Ankle", "child3"),
+        ("Head", "child3"),
+        ("L_Elbow", "child3"),
+        ("R_Elbow", "child3"),
+        ("L_Wrist", "child3"),
+        ("R_Wrist", "child3"),
+    ];
+    let write_map = |file: &str, names: &[(&str, &str)]| {
+        let joints: serde_json::Map<String, serde_json::Value> = names
+            .iter()
+            .map(|(k, v)| (k.to_string(), serde_json::Value::from(*v)))
+            .collect();
+        let doc = serde_json::json!({"vbhas": "joint_map", "version": 1, "joints": joints});
+        let path = dir.path().join(file);
+        std::fs::write(&path, doc.to_string()).unwrap();
+        path
+    };
+    let good = write_map("good.json", &names);
+    let out = dir.path().join("chain16.json");
+    let src = fixture("cmu-misc/sinusoidal.bvh");
+    vbhas()
+        .args(["-q", "convert", path_str(&src), "--skeleton", "vbhas16"])
+        .args(["--joint-map", path_str(&good), "-o", path_str(&out)])
+        .assert()
+        .success();
+    let p = Points3d::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    let s = Points3d::from_motion(&motion("cmu-misc/sinusoidal.bvh"));
+    assert_eq!(p.frames.len(), 120);
+    let root = p.joints.iter().position(|j| j == "Root").unwrap();
+    for k in [0, 60, 119] {
+        let d = (p.position(k, root).unwrap() - s.position(k, 0).unwrap()).length();
+        assert!(d < 0.05, "frame {k}: Root {d} m from base");
+    }
+    let mut wrong = names;
+    wrong[15].1 = "child9";
+    let bad = write_map("bad.json", &wrong);
+    let out2 = dir.path().join("x.bvh");
+    vbhas()
+        .args(["-q", "convert", path_str(&src), "--skeleton", "vbhas16"])
+        .args(["--joint-map", path_str(&bad), "-o", path_str(&out2)])
+        .assert()
+        .code(1)
+        .stderr(
+            predicate::str::contains("bad.json").and(predicate::str::contains("R_Wrist (child9)")),
+        );
+    assert!(!out2.exists());
+    // --joint-map without --skeleton is bad usage.
+    vbhas()
+        .args([
+            "convert",
+            path_str(&src),
+            "--joint-map",
+            path_str(&good),
+            "-o",
+            path_str(&out2),
+        ])
+        .assert()
+        .code(2);
+}

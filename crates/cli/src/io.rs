@@ -163,9 +163,9 @@ impl MotionSource<'_> {
                 std::io::stdin()
                     .lock()
                     .read_to_end(&mut bytes)
-                    .map_err(|source| MotionError::Io {
+                    .map_err(|error| MotionError::Io {
                         path: self.input.name(),
-                        source,
+                        error,
                     })?;
                 parse_bvh(&bytes, options).map_err(|e| e.in_file(self.input.name()))?
             }

@@ -68,25 +68,12 @@ fn main() -> ExitCode {
     }
 }
 
-/// The error and its causes, `a: b: c`, as anyhow's `{:#}` prints them, but
-/// skipping a cause whose text the message already ends with: some errors
-/// (e.g. `MotionError::Io`) print their source and also return it from
-/// `source()`, which `{:#}` would show twice.
+/// The error and its causes, `a: b: c` (anyhow's `{:#}`), with control
+/// characters escaped: messages quote bytes from the input, and escape
+/// sequences in a garbage file must not reach the terminal raw.
 fn error_text(e: &anyhow::Error) -> String {
-    let mut text = String::new();
-    for cause in e.chain() {
-        let c = cause.to_string();
-        if text.ends_with(&c) {
-            continue;
-        }
-        if !text.is_empty() {
-            text.push_str(": ");
-        }
-        text.push_str(&c);
-    }
-    // Messages quote bytes from the input; keep control characters (escape
-    // sequences in a garbage file) from reaching the terminal raw.
-    text.chars()
+    format!("{e:#}")
+        .chars()
         .flat_map(|ch| {
             let escaped = ch.is_control().then(|| ch.escape_default());
             let plain = (!ch.is_control()).then_some(ch);

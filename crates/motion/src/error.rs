@@ -38,7 +38,12 @@ pub enum MotionError {
         message: String,
     },
     /// A skeleton cannot be mapped onto another one by joint names.
-    #[error("cannot map skeleton onto {target}: no joint found for {}", missing.join(", "))]
+    #[error(
+        "cannot map skeleton onto {target}: no joint found for {}; known namings: \
+         vbhas16, CMU ASF, MotionBuilder (CMU BVH), Mixamo, 3ds Max, Unity; \
+         a joint_map document covers any other",
+        missing.join(", ")
+    )]
     Unmappable {
         /// The target skeleton's name (e.g. `vbhas16`).
         target: String,
@@ -46,12 +51,14 @@ pub enum MotionError {
         missing: Vec<String>,
     },
     /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    // The field is not called `source`: thiserror would make it the error's
+    // source too, and anyhow's `{:#}` would print the reason twice.
+    #[error("{}: {error}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
         /// The operating system's error.
-        source: std::io::Error,
+        error: std::io::Error,
     },
     /// An error inside a named file.
     // Not `#[source]`: the message already carries the inner error, and anyhow's
@@ -87,9 +94,9 @@ impl MotionError {
 
 /// Reads a whole file, naming it in the error.
 pub(crate) fn read_file(path: &std::path::Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|source| MotionError::Io {
+    std::fs::read(path).map_err(|error| MotionError::Io {
         path: path.to_path_buf(),
-        source,
+        error,
     })
 }
 

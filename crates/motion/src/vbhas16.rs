@@ -343,20 +343,55 @@ impl JointMap {
                 best = Some((hits, preset));
             }
         }
-        let missing = best
-            .map(|(_, p)| {
-                VBHAS16_JOINTS
-                    .iter()
-                    .zip(p.1)
-                    .filter(|(_, n)| find(n).is_none())
-                    .map(|(j, n)| format!("{j} ({n}, {} naming)", p.0))
-                    .collect()
-            })
-            .unwrap_or_default();
+        // Name the joints the closest naming lacks; with no naming close at
+        // all, the target joints alone say more than a list of guesses.
+        let missing = match best {
+            Some((hits, p)) if hits > 0 => VBHAS16_JOINTS
+                .iter()
+                .zip(p.1)
+                .filter(|(_, n)| find(n).is_none())
+                .map(|(j, n)| format!("{j} (as '{n}' in the {} naming)", p.0))
+                .collect(),
+            _ => VBHAS16_JOINTS.iter().map(|j| j.to_string()).collect(),
+        };
         Err(MotionError::Unmappable {
             target: "vbhas16".into(),
             missing,
         })
+    }
+
+    /// A map read from a `joint_map` document (docs/formats.md):
+    /// `{"vbhas": "joint_map", "version": 1, "joints": {"Root": "pelvis", …}}`,
+    /// one source node name for each of the 16 joints.
+    pub fn from_document(skeleton: &Skeleton, text: &[u8]) -> Result<JointMap> {
+        #[derive(serde::Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Doc {
+            // The header, checked by `read_document` before the body is read.
+            #[serde(rename = "vbhas")]
+            _kind: serde::de::IgnoredAny,
+            #[serde(rename = "version")]
+            _version: serde::de::IgnoredAny,
+            joints: std::collections::BTreeMap<String, String>,
+        }
+        let doc: Doc = crate::document::read_document(text, "joint_map", 1)?;
+        if let Some(extra) = doc
+            .joints
+            .keys()
+            .find(|k| !VBHAS16_JOINTS.contains(&k.as_str()))
+        {
+            return Err(MotionError::invalid(format!(
+                "joint map names '{extra}', which is not a vbhas16 joint ({})",
+                VBHAS16_JOINTS.join(", ")
+            )));
+        }
+        Self::from_names(skeleton, &doc.joints)
+    }
+
+    /// [`JointMap::from_document`] of a file, naming it in any error.
+    pub fn read(skeleton: &Skeleton, path: &std::path::Path) -> Result<JointMap> {
+        let text = crate::error::read_file(path)?;
+        Self::from_document(skeleton, &text).map_err(|e| e.in_file(path))
     }
 
     /// A map from explicit source names, one per vbhas16 joint name.

@@ -6,7 +6,7 @@ use crate::io::{has_extension, Output};
 use crate::msg;
 use std::path::{Path, PathBuf};
 use vbhas_motion::{
-    bvh_bytes, gltf_bytes, retarget_vbhas16, GltfFormat, MotionError, Points3d, Unit,
+    bvh_bytes, gltf_bytes, retarget_vbhas16, GltfFormat, JointMap, MotionError, Points3d, Unit,
 };
 
 /// Convert a motion to BVH, glTF, points3d JSON or CSV.
@@ -48,6 +48,10 @@ pub struct Args {
     /// (CMU ASF and BVH, 3ds Max, Mixamo and Unity-humanoid conventions).
     #[arg(long, value_enum, value_name = "NAME")]
     pub skeleton: Option<TargetSkeleton>,
+    /// With --skeleton vbhas16: a joint_map document naming the source joint
+    /// of each vbhas16 joint, for skeletons no known naming fits.
+    #[arg(long, value_name = "MAP.json", requires = "skeleton")]
+    pub joint_map: Option<PathBuf>,
 }
 
 /// What `convert` writes.
@@ -122,7 +126,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         motion = motion.resample(fps).map_err(in_file)?;
     }
     if let Some(TargetSkeleton::Vbhas16) = args.skeleton {
-        motion = retarget_vbhas16(&motion, None).map_err(in_file)?;
+        let map = match &args.joint_map {
+            Some(path) => Some(JointMap::read(&motion.skeleton, path)?),
+            None => None,
+        };
+        motion = retarget_vbhas16(&motion, map.as_ref()).map_err(in_file)?;
     }
     msg::info(format_args!(
         "{}: {} frames at {} fps",
