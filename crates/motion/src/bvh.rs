@@ -6,7 +6,7 @@
 //! printed in the shortest form that parses back to the same f64.
 
 use crate::error::syntax_error;
-use crate::number::{parse_f64, parse_f64_at, push_f64};
+use crate::number::{parse_f64, parse_f64_at, push_f64, short_decimal_at};
 use crate::skeleton::{Channel, Joint, Skeleton};
 use crate::unit::Unit;
 use crate::{Motion, MotionError, Result};
@@ -358,9 +358,11 @@ fn parse_frames(text: &[u8], start: usize, nch: usize, frames: usize) -> Result<
                 .map_err(|e| start + w[0] + e)
         })
         .collect();
-    let mut values = Vec::with_capacity(per_chunk_cap(data.len()));
+    let mut values = Vec::new();
     for part in parts {
         match part {
+            // One chunk (a small file or one thread): take it, don't copy it.
+            Ok(v) if values.is_empty() => values = v,
             Ok(v) => values.extend_from_slice(&v),
             Err(at) => return Err(frame_line_error(text, start, at, nch)),
         }
@@ -435,12 +437,19 @@ fn parse_lines(data: &[u8], nch: usize, out: &mut Vec<f64>) -> std::result::Resu
         if i >= data.len() {
             break;
         }
-        match parse_f64_at(data, i) {
-            Some((v, end)) if v.is_finite() && count < nch => {
+        if count == nch {
+            return Err(line_start);
+        }
+        // The short-decimal path gives only finite values; the general one
+        // may give NaN or infinity, which a frame must not hold.
+        match short_decimal_at(data, i)
+            .or_else(|| parse_f64_at(data, i).filter(|(v, _)| v.is_finite()))
+        {
+            Some((v, end)) => {
                 out.push(v);
                 i = end;
             }
-            _ => return Err(line_start),
+            None => return Err(line_start),
         }
         count += 1;
     }

@@ -48,13 +48,13 @@ pub(crate) fn parse_f64_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
 /// Clinger's fast path for `[+-]digits[.digits]` ending at a byte ≤ `' '`
 /// (or the end), with at most 19 significant digits: `None` for anything
 /// else, which the caller hands to the general parser.
-#[inline]
-fn short_decimal_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
-    let mut j = i;
-    let neg = s.get(j) == Some(&b'-');
-    if neg || s.get(j) == Some(&b'+') {
-        j += 1;
-    }
+#[inline(always)]
+pub(crate) fn short_decimal_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
+    // Signs in motion data are random: step over one without a branch, which
+    // would mispredict half the time and cost more than the rest of the parse.
+    let first = s.get(i).copied().unwrap_or(0);
+    let neg = first == b'-';
+    let mut j = i + usize::from(neg | (first == b'+'));
     let (mut mantissa, int_digits) = digit_run(s, j);
     j += int_digits;
     let mut frac_digits = 0;
@@ -72,8 +72,7 @@ fn short_decimal_at(s: &[u8], i: usize) -> Option<(f64, usize)> {
     let digits = int_digits + frac_digits;
     if ends && digits > 0 && digits <= 19 && frac_digits <= 22 && mantissa <= (1u64 << 53) {
         let v = mantissa as f64 / POW10[frac_digits];
-        // The sign by bit, not by branch: signs in motion data are random,
-        // and a mispredicted branch here costs more than the whole parse.
+        // The sign by bit: a branch here would mispredict on random signs.
         return Some((f64::from_bits(v.to_bits() | (u64::from(neg) << 63)), j));
     }
     None
@@ -97,7 +96,7 @@ const POW10_U64: [u64; 20] = {
 /// find the first non-digit, and convert the digits before it with three
 /// multiplications instead of a branch per digit. Frame values are short
 /// decimals ("-13.8102"), so one word almost always holds a whole run.
-#[inline]
+#[inline(always)]
 fn digit_run(s: &[u8], mut j: usize) -> (u64, usize) {
     const ONES: u64 = 0x0101_0101_0101_0101;
     const HIGH: u64 = 0x8080_8080_8080_8080;
