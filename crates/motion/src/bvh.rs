@@ -82,9 +82,12 @@ struct Parser<'a> {
     joints: Vec<Joint>,
 }
 
-/// Bytes that end a hierarchy token; braces are tokens of their own.
+/// Bytes that separate tokens (braces are tokens of their own).
 fn is_space(b: u8) -> bool {
-    matches!(b, b' ' | b'\t' | b'\r' | b'\n' | b'\x0b' | b'\x0c')
+    // Every control byte separates, in the hierarchy and in the frames
+    // alike (and as `number` ends a token): nothing below ' ' is meaningful
+    // in BVH, and one rule keeps error columns and counts consistent.
+    b <= b' '
 }
 
 impl<'a> Parser<'a> {
@@ -421,10 +424,8 @@ fn parse_lines(data: &[u8], nch: usize, out: &mut Vec<f64>) -> std::result::Resu
     let mut line_start = 0;
     let mut count = 0;
     loop {
-        // Every control byte separates numbers: a frame line holds numbers
-        // only, so nothing else below ' ' can be meaningful. '\n' also ends
-        // the frame.
-        while i < data.len() && data[i] <= b' ' {
+        // '\n' also ends the frame.
+        while i < data.len() && is_space(data[i]) {
             if data[i] == b'\n' {
                 if count != 0 && count != nch {
                     return Err(line_start);
