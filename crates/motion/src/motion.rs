@@ -253,8 +253,17 @@ impl Motion {
         let poses: Vec<Vec<LocalTransform>> = (0..frames)
             .map(|k| self.local_transforms(k))
             .collect::<Result<_>>()?;
+        let n = self.skeleton.channel_count();
         for k in 0..new_frames {
             let t = k as f64 / fps / self.frame_time;
+            // A sample that falls on an original frame keeps the file's
+            // numbers (and their Euler branch) bit for bit; the next
+            // interpolated frame then continues from them.
+            let nearest = t.round() as usize;
+            if (t - t.round()).abs() < 1e-9 && nearest < frames {
+                out.values[k * n..(k + 1) * n].copy_from_slice(self.frame(nearest));
+                continue;
+            }
             let i0 = (t.floor() as usize).min(frames - 1);
             let i1 = (i0 + 1).min(frames - 1);
             let w = (t - i0 as f64).clamp(0.0, 1.0);
@@ -267,16 +276,6 @@ impl Motion {
                 })
                 .collect();
             out.set_local_transforms(k, &pose, k.checked_sub(1))?;
-        }
-        // Slerp keeps rotations, but an exactly sampled frame should keep the
-        // file's numbers (and their Euler branch) bit for bit.
-        let n = self.skeleton.channel_count();
-        for k in 0..new_frames {
-            let t = k as f64 / fps / self.frame_time;
-            if (t - t.round()).abs() < 1e-9 && (t.round() as usize) < frames {
-                let src = t.round() as usize;
-                out.values[k * n..(k + 1) * n].copy_from_slice(self.frame(src));
-            }
         }
         Ok(out)
     }
