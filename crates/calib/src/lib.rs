@@ -1,2 +1,45 @@
 //! Camera models and calibration (book 2.1.3.1, 3.2.1, 4.3; Zhang 1998).
+//!
+//! # Entry points
+//! - [`Camera`]: pinhole [`Intrinsics`] (`K`), Brown–Conrady [`Distortion`]
+//!   and a world→camera [`Pose`]; [`Camera::project_with_jacobians`] gives
+//!   pixels with analytic derivatives w.r.t. every parameter, and
+//!   [`Distortion::undistort`] inverts the lens.
+//! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4).
+//! - [`lm::minimise`]: a dense Levenberg–Marquardt solver.
+//!
+//! # Conventions
+//! OpenCV's camera frame: x right, y down, z forward; `X_c = R·X + t`
+//! (world→camera), `R` as a rotation vector inside. `K` in pixels, pixel
+//! origin at the centre of the top-left pixel, u right, v down. Distortion
+//! acts on ideal normalised coordinates `(X_c/Z_c, Y_c/Z_c)` in OpenCV's
+//! order `(k1, k2, p1, p2, k3)`. Calibration works in the unit of the
+//! target points; the `camera` document stores `t` in metres (DESIGN §2).
+//! f64 throughout.
+//!
+//! ```
+//! use vbhas_calib::{Camera, Distortion, Intrinsics, Pose};
+//! use nalgebra::Vector3;
+//! let cam = Camera {
+//!     intrinsics: Intrinsics { fx: 800.0, fy: 800.0, cx: 320.0, cy: 240.0, skew: 0.0 },
+//!     distortion: Distortion::NONE,
+//!     pose: Pose { rvec: Vector3::zeros(), t: Vector3::new(0.0, 0.0, 2.0) },
+//! };
+//! let [u, v] = cam.project(&Vector3::new(0.5, 0.0, 0.0)).unwrap();
+//! assert!((u - 520.0).abs() < 1e-12 && (v - 240.0).abs() < 1e-12);
+//! ```
 #![deny(missing_docs)]
+
+mod camera;
+mod distortion;
+mod document;
+mod error;
+pub mod lm;
+
+pub use camera::{
+    d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
+    Camera, Intrinsics, Pose, Projection,
+};
+pub use distortion::{Distorted, Distortion};
+pub use document::{CameraDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION};
+pub use error::{CalibError, Result};
