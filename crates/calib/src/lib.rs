@@ -6,7 +6,9 @@
 //!   pixels with analytic derivatives w.r.t. every parameter, and
 //!   [`Distortion::undistort`] inverts the lens.
 //! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4).
-//! - [`lm::minimise`]: a dense Levenberg–Marquardt solver.
+//! - [`calibrate_plane`]: Zhang's planar calibration from N views
+//!   ([`parse_points`] reads Zhang's text format).
+//! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //!
 //! # Conventions
 //! OpenCV's camera frame: x right, y down, z forward; `X_c = R·X + t`
@@ -35,6 +37,7 @@ mod distortion;
 mod document;
 mod error;
 pub mod lm;
+mod zhang;
 
 pub use camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
@@ -43,3 +46,4 @@ pub use camera::{
 pub use distortion::{Distorted, Distortion};
 pub use document::{CameraDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION};
 pub use error::{CalibError, Result};
+pub use zhang::{calibrate_plane, homography, parse_points, ZhangOptions, ZhangResult};
