@@ -5,7 +5,8 @@
 //!   and a world→camera [`Pose`]; [`Camera::project_with_jacobians`] gives
 //!   pixels with analytic derivatives w.r.t. every parameter, and
 //!   [`Distortion::undistort`] inverts the lens.
-//! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4).
+//! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4);
+//!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
@@ -44,6 +45,9 @@ pub use camera::{
     Camera, Intrinsics, Pose, Projection,
 };
 pub use distortion::{Distorted, Distortion};
-pub use document::{CameraDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION};
+pub use document::{
+    CameraDocument, PlanarViews, ViewReport, CAMERA_KIND, CAMERA_VERSION, PLANAR_VIEWS_KIND,
+    PLANAR_VIEWS_VERSION,
+};
 pub use error::{CalibError, Result};
 pub use zhang::{calibrate_plane, homography, parse_points, ZhangOptions, ZhangResult};

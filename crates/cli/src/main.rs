@@ -20,7 +20,8 @@ use std::process::ExitCode;
 #[command(after_help = "Examples:\n  \
     vbhas info walk.bvh\n  \
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
-    vbhas fk walk.bvh --out-unit cm | head -3")]
+    vbhas fk walk.bvh --out-unit cm | head -3\n  \
+    vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -37,6 +38,7 @@ enum Command {
     Info(cmd::info::Args),
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
+    Calib(cmd::calib::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -44,6 +46,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Info(args) => cmd::info::run(args),
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
+        Command::Calib(args) => cmd::calib::run(args),
     }
 }
 

@@ -26,6 +26,11 @@ pub fn verbose() -> bool {
     LEVEL.load(Ordering::Relaxed) >= VERBOSE
 }
 
+/// Whether `-q` was given.
+pub fn quiet() -> bool {
+    LEVEL.load(Ordering::Relaxed) == QUIET
+}
+
 /// A note shown with `-v` only.
 pub fn info(message: impl Display) {
     if verbose() {

@@ -2,6 +2,7 @@
 //! them) and a `run(args)` that reads the input, calls the library and writes
 //! the output. Flag types several subcommands share live here.
 
+pub mod calib;
 pub mod convert;
 pub mod fk;
 pub mod info;

@@ -1,0 +1,269 @@
+//! `vbhas calib`: camera calibration (book 3.2.1; Zhang 1998).
+//!
+//! `vbhas calib plane` runs Zhang's planar calibration on point
+//! correspondences (Zhang's text files or a `planar_views` document) and
+//! writes a `camera` document.
+
+use crate::cmd::usage;
+use crate::io::Output;
+use anyhow::Context;
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use vbhas_calib::{
+    calibrate_plane, parse_points, CalibError, CameraDocument, PlanarViews, ViewReport,
+    ZhangOptions, ZhangResult,
+};
+use vbhas_motion::Unit;
+
+/// Camera calibration.
+#[derive(clap::Args)]
+pub struct Args {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The calibration methods.
+#[derive(clap::Subcommand)]
+pub enum Command {
+    Plane(PlaneArgs),
+}
+
+/// Zhang's planar calibration: intrinsics, distortion and one pose per view
+/// from N ≥ 3 views of a flat target.
+///
+/// The target points and image points come either as Zhang's text files
+/// (whitespace-separated numbers; consecutive pairs are X Y in the model
+/// and u v in each view, same order) or as one planar_views JSON document.
+/// Writes a camera document: K, distortion, and the pose of the first view
+/// with t in metres; per-view poses and errors are under "views". A summary
+/// goes to stderr.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib plane --model Model.txt --views data1.txt data2.txt data3.txt data4.txt \
+    data5.txt --unit in --size 640x480 -o camera.json\n  \
+    vbhas calib plane --points views.json --skew -o camera.json --json | jq .rms_px")]
+pub struct PlaneArgs {
+    /// The target's points, X Y pairs (Z = 0), in the unit of --unit.
+    #[arg(
+        long,
+        value_name = "FILE",
+        requires = "views",
+        conflicts_with = "points"
+    )]
+    pub model: Option<PathBuf>,
+    /// One file of u v pixel pairs per view, in the model's order.
+    #[arg(long, value_name = "FILE", num_args = 1.., requires = "model")]
+    pub views: Vec<PathBuf>,
+    /// A planar_views JSON document instead of --model and --views.
+    #[arg(long, value_name = "FILE.json")]
+    pub points: Option<PathBuf>,
+    /// Length unit of the target points (m, cm, mm, in…); t is written in metres.
+    #[arg(long, value_name = "UNIT", default_value = "m")]
+    pub unit: Unit,
+    /// Image size WxH in pixels, recorded in the camera document.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<[u32; 2]>,
+    /// Estimate the skew γ (Zhang's full model); zero skew by default, as OpenCV.
+    #[arg(long)]
+    pub skew: bool,
+    /// Estimate the tangential distortion p1, p2 (fixed at 0 by default).
+    #[arg(long)]
+    pub tangential: bool,
+    /// Estimate the radial k3 term (fixed at 0 by default).
+    #[arg(long)]
+    pub k3: bool,
+    /// Camera document output (written atomically); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print a JSON report (parameters, rms_px, per-view errors) on stdout;
+    /// needs -o for the camera document.
+    #[arg(long, requires = "output")]
+    pub json: bool,
+}
+
+/// `WxH`, both positive.
+fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let bad = || format!("expected an image size WxH such as 640x480, found '{s}'");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if w == 0 || h == 0 {
+        return Err(bad());
+    }
+    Ok([w, h])
+}
+
+/// The `--json` report; field names are part of the interface.
+#[derive(Serialize)]
+struct Report {
+    method: &'static str,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    skew: f64,
+    k1: f64,
+    k2: f64,
+    p1: f64,
+    p2: f64,
+    k3: f64,
+    rms_px: f64,
+    view_rms_px: Vec<f64>,
+    iterations: usize,
+    converged: bool,
+}
+
+/// Runs `vbhas calib`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Command::Plane(a) => plane(a),
+    }
+}
+
+fn read_points_file(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
+    let bytes = std::fs::read(path).map_err(|error| CalibError::Io {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| CalibError::invalid("not UTF-8 text").in_file(path))?;
+    Ok(parse_points(&text).map_err(|e| e.in_file(path))?)
+}
+
+fn plane(args: PlaneArgs) -> anyhow::Result<()> {
+    let output = Output::from_arg(args.output.as_deref());
+    let (model, views, names): (_, _, Vec<String>) = match (&args.points, &args.model) {
+        (Some(path), None) => {
+            let bytes = std::fs::read(path).map_err(|error| CalibError::Io {
+                path: path.clone(),
+                error,
+            })?;
+            let doc = PlanarViews::from_json(&bytes).map_err(|e| e.in_file(path))?;
+            let names = (0..doc.views.len()).map(|i| format!("view {i}")).collect();
+            (doc.model, doc.views, names)
+        }
+        (None, Some(model)) => {
+            let m = read_points_file(model)?;
+            let v = args
+                .views
+                .iter()
+                .map(|p| read_points_file(p))
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            let names = args.views.iter().map(|p| p.display().to_string()).collect();
+            (m, v, names)
+        }
+        _ => return Err(usage("give --model and --views, or --points FILE.json")),
+    };
+    let options = ZhangOptions {
+        estimate_skew: args.skew,
+        estimate_tangential: args.tangential,
+        estimate_k3: args.k3,
+        ..ZhangOptions::default()
+    };
+    let result = calibrate_plane(&model, &views, &options).map_err(|e| match e {
+        // Name the file of a view the library refers to by index.
+        CalibError::PointCountMismatch { view, .. } if view < names.len() => {
+            anyhow::Error::new(e).context(names[view].clone())
+        }
+        e => anyhow::Error::new(e),
+    })?;
+    if !result.converged {
+        return Err(anyhow::anyhow!(
+            "Zhang refinement did not converge in {} iterations (rms {:.4} px); \
+             the result is not written",
+            result.iterations,
+            result.rms_px
+        ));
+    }
+    let doc = document(&result, args.unit, args.size, model.len())?;
+    eprint_summary(&result, &names);
+    output.write(doc.to_json()?.as_bytes())?;
+    if args.json {
+        let d = result.distortion;
+        let k = result.intrinsics;
+        let report = Report {
+            method: "zhang",
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            skew: k.skew,
+            k1: d.k1,
+            k2: d.k2,
+            p1: d.p1,
+            p2: d.p2,
+            k3: d.k3,
+            rms_px: result.rms_px,
+            view_rms_px: result.view_rms_px.clone(),
+            iterations: result.iterations,
+            converged: result.converged,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The camera document: view 0's pose as the camera's, t in metres.
+fn document(
+    result: &ZhangResult,
+    unit: Unit,
+    size: Option<[u32; 2]>,
+    points: usize,
+) -> anyhow::Result<CameraDocument> {
+    let scale = unit.metres();
+    let mut camera = result.camera(0).context("no views")?;
+    camera.pose.t *= scale;
+    let mut doc = CameraDocument::from_camera(&camera, size);
+    doc.rms_px = Some(result.rms_px);
+    doc.views = result
+        .poses
+        .iter()
+        .zip(&result.view_rms_px)
+        .map(|(pose, &rms_px)| {
+            let r = pose.rotation();
+            ViewReport {
+                rms_px,
+                points,
+                r: [0, 1, 2].map(|i| [0, 1, 2].map(|j| r[(i, j)])),
+                t: (pose.t * scale).into(),
+            }
+        })
+        .collect();
+    Ok(doc)
+}
+
+/// fx, fy, cx, cy, skew, distortion, RMS and per-view RMS on stderr (not with -q).
+fn eprint_summary(r: &ZhangResult, names: &[String]) {
+    if crate::msg::quiet() {
+        return;
+    }
+    let k = r.intrinsics;
+    let d = r.distortion;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "zhang: {} views, {} iterations{}",
+        r.poses.len(),
+        r.iterations,
+        if r.converged { "" } else { " (not converged)" }
+    );
+    let _ = writeln!(
+        s,
+        "  fx {:.4}  fy {:.4}  cx {:.4}  cy {:.4}  skew {:.4}",
+        k.fx, k.fy, k.cx, k.cy, k.skew
+    );
+    let _ = writeln!(
+        s,
+        "  k1 {:.6}  k2 {:.6}  p1 {:.6}  p2 {:.6}  k3 {:.6}",
+        d.k1, d.k2, d.p1, d.p2, d.k3
+    );
+    let _ = writeln!(s, "  rms {:.4} px", r.rms_px);
+    for (name, rms) in names.iter().zip(&r.view_rms_px) {
+        let _ = writeln!(s, "    {name}: {rms:.4} px");
+    }
+    let _ = std::io::stderr().write_all(s.as_bytes());
+}

@@ -1,0 +1,153 @@
+//! End-to-end tests of `vbhas calib` (issue 4): Zhang's planar calibration
+//! on his 1998 data, the camera document it writes, and how it fails.
+
+// Each test binary uses its own part of the shared helpers.
+#[allow(dead_code)]
+mod util;
+
+use std::path::{Path, PathBuf};
+use util::{fixture, scratch, stdout_of, vbhas};
+use vbhas_calib::{CameraDocument, PlanarViews};
+
+fn zhang(name: &str) -> PathBuf {
+    fixture(&format!("calib/zhang1998/{name}"))
+}
+
+fn views() -> Vec<PathBuf> {
+    (1..=5).map(|i| zhang(&format!("data{i}.txt"))).collect()
+}
+
+fn plane_cmd(views: &[PathBuf], out: &Path) -> assert_cmd::Command {
+    let mut cmd = vbhas();
+    cmd.args([
+        "calib", "plane", "--unit", "in", "--size", "640x480", "--model",
+    ])
+    .arg(zhang("Model.txt"))
+    .arg("--views")
+    .args(views)
+    .arg("-o")
+    .arg(out);
+    cmd
+}
+
+#[test]
+fn calib_plane_on_zhang_data_writes_a_camera() {
+    let dir = scratch();
+    let out = dir.path().join("camera.json");
+    let run = plane_cmd(&views(), &out).arg("--json").output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    // The summary on stderr names every parameter and view.
+    for want in [
+        "fx 832.2",
+        "fy 832.2",
+        "cx 304.0",
+        "cy 206.3",
+        "k1 -0.2285",
+        "rms 0.33",
+    ] {
+        assert!(stderr.contains(want), "{want} not in {stderr}");
+    }
+    assert!(stderr.contains("data5.txt: "), "{stderr}");
+    // The report on stdout.
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert!(report["rms_px"].as_f64().unwrap() <= 0.337);
+    assert_eq!(report["view_rms_px"].as_array().unwrap().len(), 5);
+    assert_eq!(report["skew"].as_f64(), Some(0.0));
+    // The camera document.
+    let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    let cam = doc.camera().unwrap();
+    assert_eq!(doc.image_size, Some([640, 480]));
+    assert!((cam.intrinsics.fx - 832.5).abs() / 832.5 < 1e-3);
+    assert!((cam.intrinsics.cy - 206.585).abs() < 1.0);
+    assert!(doc.rms_px.unwrap() <= 0.337);
+    assert_eq!(doc.views.len(), 5);
+    // t in metres: Zhang's image 1 is at t = (−3.84019, 3.65164, 12.791) in.
+    let t_in: Vec<f64> = doc.t.iter().map(|v| v / 0.0254).collect();
+    for (got, want) in t_in.iter().zip([-3.84019, 3.65164, 12.791]) {
+        assert!((got - want).abs() < 0.05, "t {t_in:?}");
+    }
+    assert_eq!(doc.t, doc.views[0].t);
+}
+
+#[test]
+fn calib_plane_with_skew_and_from_json_points() {
+    let dir = scratch();
+    let read = |p: &Path| vbhas_calib::parse_points(&std::fs::read_to_string(p).unwrap()).unwrap();
+    let doc = PlanarViews {
+        model: read(&zhang("Model.txt")),
+        views: views().iter().map(|p| read(p)).collect(),
+    };
+    let points = dir.path().join("views.json");
+    std::fs::write(&points, doc.to_json().unwrap()).unwrap();
+    let out = dir.path().join("camera.json");
+    let run = vbhas()
+        .args([
+            "calib", "plane", "--skew", "--unit", "in", "--json", "--points",
+        ])
+        .arg(&points)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    // Zhang's published full-model answer: α 832.5, γ 0.204494.
+    assert!(
+        (report["fx"].as_f64().unwrap() - 832.5).abs() < 0.01,
+        "{report}"
+    );
+    assert!(
+        (report["skew"].as_f64().unwrap() - 0.204494).abs() < 0.005,
+        "{report}"
+    );
+}
+
+fn fails_with(cmd: &mut assert_cmd::Command, want: &str) {
+    let run = cmd.output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains(want), "{want:?} not in {stderr}");
+}
+
+#[test]
+fn calib_plane_refuses_bad_input() {
+    let dir = scratch();
+    let out = dir.path().join("camera.json");
+    // Fewer than 3 views.
+    fails_with(
+        &mut plane_cmd(&views()[..2], &out),
+        "Zhang calibration needs at least 3 views, found 2",
+    );
+    // A view with a point missing, named by its file.
+    let short = dir.path().join("short.txt");
+    let text = std::fs::read_to_string(zhang("data2.txt")).unwrap();
+    let mut lines: Vec<&str> = text.lines().collect();
+    lines.pop();
+    std::fs::write(&short, lines.join("\n")).unwrap();
+    let mut v = views();
+    v[1] = short.clone();
+    fails_with(
+        &mut plane_cmd(&v, &out),
+        "short.txt: view 1: 252 image points, but the model has 256",
+    );
+    // Non-numeric text: file, line and column.
+    let bad = dir.path().join("bad.txt");
+    let mut broken: Vec<String> = text.lines().map(str::to_string).collect();
+    broken[1] = broken[1].replacen(|c: char| c.is_ascii_digit(), "o", 1);
+    let token = broken[1].split_whitespace().next().unwrap().to_string();
+    std::fs::write(&bad, broken.join("\n")).unwrap();
+    v[1] = bad;
+    fails_with(
+        &mut plane_cmd(&v, &out),
+        &format!("bad.txt: line 2, column 1: expected a number, found '{token}'"),
+    );
+    // The same view three times: parallel views, an error, not NaN.
+    let same = vec![zhang("data1.txt"); 3];
+    fails_with(&mut plane_cmd(&same, &out), "degenerate input");
+    assert!(!out.exists(), "a failed run leaves no file");
+}
