@@ -1,10 +1,13 @@
-//! Camera models and calibration (book 2.1.3.1, 3.2.1, 4.3; Zhang 1998).
+//! Camera models and calibration (book 2.1.3.1, 3.2.1, 4.3; Zhang 1998;
+//! Tsai 1987).
 //!
 //! # Entry points
 //! - [`Camera`]: pinhole [`Intrinsics`] (`K`), Brown–Conrady [`Distortion`]
 //!   and a world→camera [`Pose`]; [`Camera::project_with_jacobians`] gives
 //!   pixels with analytic derivatives w.r.t. every parameter, and
 //!   [`Distortion::undistort`] inverts the lens.
+//! - [`TsaiCamera`]: Tsai's κ1 model on a [`TsaiSensor`], with conversion to
+//!   and from the Brown–Conrady [`Camera`].
 //! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4);
 //!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
@@ -38,6 +41,7 @@ mod distortion;
 mod document;
 mod error;
 pub mod lm;
+mod tsai;
 mod zhang;
 
 pub use camera::{
@@ -50,4 +54,5 @@ pub use document::{
     PLANAR_VIEWS_VERSION,
 };
 pub use error::{CalibError, Result};
+pub use tsai::{TsaiCamera, TsaiSensor};
 pub use zhang::{calibrate_plane, homography, parse_points, ZhangOptions, ZhangResult};
