@@ -179,8 +179,9 @@ pub fn homography(model: &[[f64; 2]], image: &[[f64; 2]], view: usize) -> Result
     }
     let collinear = || {
         CalibError::degenerate(format!(
-            "view {view}: the points are collinear or coincident; a homography needs \
-             four points in general position"
+            "view {view}: the points are collinear or coincident (in the model, or in the \
+             image when the target is seen edge-on); a homography needs four points in \
+             general position"
         ))
     };
     let tm = normaliser(model).ok_or_else(collinear)?;

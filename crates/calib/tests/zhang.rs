@@ -327,3 +327,22 @@ fn non_numeric_text_names_line_and_column() {
     let e = parse_points("1 NaN\n").unwrap_err();
     assert!(e.to_string().contains("line 1, column 3"), "{e}");
 }
+
+#[test]
+fn edge_on_view_and_nan_are_named() {
+    let (model, mut views) = zhang_data();
+    // Every image point of view 2 on one line: the target seen edge-on.
+    for (i, p) in views[2].iter_mut().enumerate() {
+        *p = [100.0 + i as f64, 200.0 + 0.5 * i as f64];
+    }
+    let e = calibrate_plane(&model, &views, &ZhangOptions::default()).unwrap_err();
+    assert!(matches!(e, CalibError::Degenerate { .. }), "{e}");
+    assert!(
+        e.to_string().contains("view 2") && e.to_string().contains("edge-on"),
+        "{e}"
+    );
+    let (model, mut views) = zhang_data();
+    views[4][17][1] = f64::NAN;
+    let e = calibrate_plane(&model, &views, &ZhangOptions::default()).unwrap_err();
+    assert_eq!(e.to_string(), "view 4 point 17: coordinate is not finite");
+}
