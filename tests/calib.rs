@@ -107,6 +107,36 @@ fn calib_plane_with_skew_and_from_json_points() {
     );
 }
 
+#[test]
+fn calib_plane_takes_views_as_positional_arguments() {
+    let dir = scratch();
+    let out = dir.path().join("camera.json");
+    let run = vbhas()
+        .args(["-q", "calib", "plane", "--unit", "in", "--model"])
+        .arg(zhang("Model.txt"))
+        .args(views())
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(run.stderr.is_empty(), "-q prints nothing");
+    let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(doc.views.len(), 5);
+    assert!(doc.rms_px.unwrap() <= 0.337);
+    // No views at all is bad usage.
+    let run = vbhas()
+        .args(["calib", "plane", "--model"])
+        .arg(zhang("Model.txt"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+}
+
 fn fails_with(cmd: &mut assert_cmd::Command, want: &str) {
     let run = cmd.output().unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);

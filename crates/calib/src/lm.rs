@@ -3,10 +3,16 @@
 //!
 //! Why our own: calibration problems here have tens of parameters and a few
 //! thousand residuals, so a dense `JᵀJ` is tiny, and the analytic Jacobians
-//! of [`crate::Camera`] are at hand. The `levenberg-marquardt` crate would
-//! fit too, but it ties us to its MINPACK-style trait plumbing and its own
-//! nalgebra version; thirty lines over nalgebra's Cholesky do the job and
-//! keep the workspace on one nalgebra.
+//! of [`crate::Camera`] are at hand. A crate such as `levenberg-marquardt`
+//! would fit too, but its MINPACK-style trait interface adds plumbing (and a
+//! second nalgebra whenever its version lags the workspace's) for what is a
+//! few dozen lines over nalgebra's Cholesky.
+//!
+//! A step is accepted only when it lowers the cost; when no damping gives a
+//! lower cost the current point is a numerical minimum and the solver stops
+//! there, reporting convergence (as it does for the relative-decrease,
+//! step-size and gradient rules). Only the iteration limit reports
+//! non-convergence.
 
 use nalgebra::{DMatrix, DVector};
 

@@ -43,19 +43,18 @@ pub enum Command {
 #[command(after_help = "Examples:\n  \
     vbhas calib plane --model Model.txt --views data1.txt data2.txt data3.txt data4.txt \
     data5.txt --unit in --size 640x480 -o camera.json\n  \
+    vbhas calib plane --model Model.txt data?.txt --unit in -o camera.json\n  \
     vbhas calib plane --points views.json --skew -o camera.json --json | jq .rms_px")]
 pub struct PlaneArgs {
     /// The target's points, X Y pairs (Z = 0), in the unit of --unit.
-    #[arg(
-        long,
-        value_name = "FILE",
-        requires = "views",
-        conflicts_with = "points"
-    )]
+    #[arg(long, value_name = "FILE", conflicts_with = "points")]
     pub model: Option<PathBuf>,
     /// One file of u v pixel pairs per view, in the model's order.
     #[arg(long, value_name = "FILE", num_args = 1.., requires = "model")]
     pub views: Vec<PathBuf>,
+    /// More view files, as positional arguments (`--model M.txt V1.txt V2.txt…`).
+    #[arg(value_name = "VIEW", requires = "model")]
+    pub view_files: Vec<PathBuf>,
     /// A planar_views JSON document instead of --model and --views.
     #[arg(long, value_name = "FILE.json")]
     pub points: Option<PathBuf>,
@@ -145,13 +144,18 @@ fn plane(args: PlaneArgs) -> anyhow::Result<()> {
             (doc.model, doc.views, names)
         }
         (None, Some(model)) => {
+            let files: Vec<&PathBuf> = args.views.iter().chain(&args.view_files).collect();
+            if files.is_empty() {
+                return Err(usage(
+                    "--model needs its views: --views FILE… or VIEW files",
+                ));
+            }
             let m = read_points_file(model)?;
-            let v = args
-                .views
+            let v = files
                 .iter()
                 .map(|p| read_points_file(p))
                 .collect::<anyhow::Result<Vec<_>>>()?;
-            let names = args.views.iter().map(|p| p.display().to_string()).collect();
+            let names = files.iter().map(|p| p.display().to_string()).collect();
             (m, v, names)
         }
         _ => return Err(usage("give --model and --views, or --points FILE.json")),
