@@ -4,4 +4,35 @@
 //! # Book
 //! - §6.1: segmentation (coarse + ISOMAP/k-means; PCA, PPCA, GMM baselines); spec 06 §1.
 //! - §6.2: key-frames by layered curve simplification; spec 06 §2.
+//!
+//! # Entry points
+//! - [`extract_keyframes`]: a motion's key-frames by LCS on its eight bone
+//!   angles, for a count, a compression ratio or a fixed δ, as a
+//!   [`Keyframes`] document.
+//! - [`reconstruct`]: the motion rebuilt from key-frames;
+//!   [`reconstruction_error`] compares it with the original.
+//! - [`lcs`], [`candidates`], [`bone_angles`], [`adaptive_delta`],
+//!   [`uniform_keyframes`]: the steps, for experiments.
+//!
+//! ```
+//! use vbhas_motiondb::{adaptive_delta, AdaptiveParams};
+//! // Table 6.2 row 3: three loops down from δ = 1 reach the one δ band
+//! // that gives 7 key-frames.
+//! let p = AdaptiveParams { delta_init: 1.0, inc_init: 0.9, dec_init: 0.01, ..Default::default() };
+//! let a = adaptive_delta(7, &p, |d| if d < 0.4145 { 8 } else if d > 0.4153 { 6 } else { 7 });
+//! assert_eq!((a.loops, a.oscillations), (4, 0));
+//! assert!((a.delta - 0.4149).abs() < 5e-5);
+//! ```
 #![deny(missing_docs)]
+
+mod error;
+mod keyframe;
+
+pub use error::{MotionDbError, Result};
+pub use keyframe::{
+    adaptive_delta, bone_angles, candidates, check_keyframes, extract_keyframes, frame_errors, lcs,
+    line_distance, rate_down, rate_up, reconstruct, reconstruction_error, uniform_keyframes,
+    Adaptive, AdaptiveParams, AdaptiveStep, BoneAngles, Interp, KeyframeParams, KeyframeSource,
+    Keyframes, LcsMode, ReconstructionError, Target, BONES, CENTRAL_BONE, KEYFRAMES_KIND,
+    KEYFRAMES_VERSION, MIN_FRAMES,
+};

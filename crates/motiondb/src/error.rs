@@ -1,0 +1,43 @@
+//! The crate's error type.
+
+use vbhas_motion::MotionError;
+
+/// What can go wrong processing motion data.
+///
+/// Messages are short, lower-case and say what was expected; the file a
+/// motion came from is attached by the caller that knows it.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MotionDbError {
+    /// The motion core refused the motion (unmappable skeleton, bad frame…).
+    #[error(transparent)]
+    Motion(#[from] MotionError),
+    /// A motion too short for the algorithm.
+    #[error("motion has {frames} frames; {what} needs at least {needed}")]
+    TooShort {
+        /// Frames the motion has.
+        frames: usize,
+        /// Frames the algorithm needs.
+        needed: usize,
+        /// The algorithm.
+        what: &'static str,
+    },
+    /// An argument or document does not fit the motion.
+    #[error("{message}")]
+    Invalid {
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl MotionDbError {
+    /// An [`MotionDbError::Invalid`] with this message.
+    pub fn invalid(message: impl Into<String>) -> Self {
+        MotionDbError::Invalid {
+            message: message.into(),
+        }
+    }
+}
+
+/// Result with [`MotionDbError`].
+pub type Result<T, E = MotionDbError> = std::result::Result<T, E>;
