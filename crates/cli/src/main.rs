@@ -20,7 +20,8 @@ use std::process::ExitCode;
 #[command(after_help = "Examples:\n  \
     vbhas info walk.bvh\n  \
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
-    vbhas fk walk.bvh --out-unit cm | head -3")]
+    vbhas fk walk.bvh --out-unit cm | head -3\n  \
+    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -37,6 +38,8 @@ enum Command {
     Info(cmd::info::Args),
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
+    Keyframe(cmd::keyframe::Args),
+    Interp(cmd::interp::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -44,6 +47,8 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Info(args) => cmd::info::run(args),
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
+        Command::Keyframe(args) => cmd::keyframe::run(args),
+        Command::Interp(args) => cmd::interp::run(args),
     }
 }
 

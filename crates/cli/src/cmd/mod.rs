@@ -5,6 +5,8 @@
 pub mod convert;
 pub mod fk;
 pub mod info;
+pub mod interp;
+pub mod keyframe;
 
 use crate::io::{Input, MotionSource};
 use std::fmt;
