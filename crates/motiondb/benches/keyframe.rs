@@ -1,6 +1,9 @@
 //! Key-frames of CMU 86_01 (4,579 frames at 120 fps): bone angles, then LCS
 //! with the adaptive δ for compression ratio 10 (issue 5 item 7: ≤ 0.2 s).
 
+// criterion_group! makes an undocumented public function.
+#![allow(missing_docs)]
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use vbhas_motion::{read_asf_amc, AsfReadOptions};
