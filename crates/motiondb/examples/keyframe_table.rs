@@ -86,6 +86,9 @@ mod plot {
     use image::{Rgb, RgbImage};
     use std::path::Path;
 
+    /// A clip's name and its (ratio, LCS mm, uniform mm) points.
+    pub type Series = (String, Vec<(f64, f64, f64)>);
+
     const W: u32 = 800;
     const H: u32 = 500;
     const M: f64 = 50.0;
@@ -111,7 +114,7 @@ mod plot {
 
     /// Error (mm, y) against compression ratio (x, 0–45): solid LCS, dashed
     /// uniform; one colour per clip; grid every 5 in x and every 10 mm in y.
-    pub fn draw(path: &Path, series: &[(String, Vec<(f64, f64, f64)>)]) {
+    pub fn draw(path: &Path, series: &[Series]) {
         let ymax = series
             .iter()
             .flat_map(|(_, p)| p.iter().map(|q| q.1.max(q.2)))
