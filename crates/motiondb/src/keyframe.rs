@@ -1138,4 +1138,75 @@ mod tests {
         assert_eq!(Target::Ratio(10.0).desired(95).unwrap(), Some(10));
         assert_eq!(Target::Ratio(1000.0).desired(95).unwrap(), Some(2));
     }
+
+    /// Spec 06 §2.10 K2 on the vbhas16 I-pose: limbs hanging down are at π
+    /// to the central bone; an upper arm raised sideways is at π/2, and a
+    /// knee bent 90° puts the shank at π/2.
+    #[test]
+    fn bone_angles_of_synthetic_poses() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        use vbhas_motion::{vbhas16_skeleton, Unit};
+        let sk = vbhas16_skeleton(1.7, Unit::M).unwrap();
+        let mut m = Motion::zeros(sk, 1.0 / 60.0, 2);
+        let f = bone_angles(&m, None).unwrap();
+        for a in f[0] {
+            assert!((a - PI).abs() < 1e-9, "{:?}", f[0]);
+        }
+        let mut pose = m.local_transforms(1).unwrap();
+        let at = |name: &str| m.skeleton.index_of(name).unwrap();
+        pose[at("L_Shoulder")].rotation = DQuat::from_rotation_z(FRAC_PI_2);
+        pose[at("R_Knee")].rotation = DQuat::from_rotation_x(FRAC_PI_2);
+        m.set_local_transforms(1, &pose, None).unwrap();
+        let f = bone_angles(&m, None).unwrap();
+        assert!((f[1][0] - FRAC_PI_2).abs() < 1e-9, "upper arm {}", f[1][0]);
+        assert!(
+            (f[1][1] - FRAC_PI_2).abs() < 1e-9,
+            "forearm follows {}",
+            f[1][1]
+        );
+        assert!((f[1][7] - FRAC_PI_2).abs() < 1e-9, "shank {}", f[1][7]);
+        assert!((f[1][6] - PI).abs() < 1e-9, "thigh stays {}", f[1][6]);
+    }
+
+    #[test]
+    fn keyframes_document_round_trips_and_refuses_others() {
+        let features = wavy(120);
+        let c = candidates(&features);
+        let k = lcs(&features, &c, 0.1, LcsMode::Strict);
+        let doc = Keyframes {
+            source: KeyframeSource {
+                frames: 120,
+                fps: 60.0,
+                joint_map: "vbhas16".into(),
+            },
+            method: "lcs".into(),
+            mode: LcsMode::Strict,
+            feature: "bone_angles_8".into(),
+            delta: 0.1,
+            compression_ratio: 120.0 / k.len() as f64,
+            error: frame_errors(&features, &k),
+            keyframes: k,
+            candidates: c,
+            adaptive: Some(adaptive_delta(6, &AdaptiveParams::default(), |d| {
+                lcs(&features, &candidates(&features), d, LcsMode::Strict).len()
+            })),
+        };
+        let text = doc.to_json().unwrap();
+        assert!(text.starts_with("{\n  \"vbhas\": \"keyframes\",\n  \"version\": 1,"));
+        assert_eq!(Keyframes::from_json(text.as_bytes()).unwrap(), doc);
+        assert!(doc.check_motion(121).is_err());
+        let misspelt = text.replacen("\"delta\"", "\"detla\"", 1);
+        assert!(Keyframes::from_json(misspelt.as_bytes()).is_err());
+        let other = text.replacen("\"keyframes\",", "\"segments\",", 1);
+        let e = Keyframes::from_json(other.as_bytes())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("expected keyframes v1, found segments v1"),
+            "{e}"
+        );
+        let mut bad = doc.clone();
+        bad.keyframes = vec![0, 50, 50, 119];
+        assert!(bad.validate().is_err());
+    }
 }

@@ -135,3 +135,39 @@ fn reconstruction_is_exact_at_keyframes() {
         }
     }
 }
+
+/// Spec 06 §2.10 K4 and K5 on a real clip: strict LCS keeps every frame of
+/// every interval within δ; book mode's key-frame sets nest as δ grows.
+#[test]
+fn strict_bound_and_book_nesting_on_a_real_clip() {
+    let (_, m) = clips()
+        .into_iter()
+        .find(|(n, _)| n == "neutral_01_000")
+        .unwrap();
+    let f = vbhas_motiondb::bone_angles(&m, None).unwrap();
+    let c = vbhas_motiondb::candidates(&f);
+    for delta in [0.05, 0.1, 0.2, 0.4] {
+        let k = vbhas_motiondb::lcs(&f, &c, delta, LcsMode::Strict);
+        for w in k.windows(2) {
+            let chord: f64 = (0..8)
+                .map(|j| (f[w[1]][j] - f[w[0]][j]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            for i in w[0] + 1..w[1] {
+                let d = vbhas_motiondb::line_distance(&f[i], &f[w[0]], &f[w[1]]);
+                assert!(
+                    d <= delta * chord + 1e-12,
+                    "frame {i}: {d} > {delta}·{chord}"
+                );
+            }
+        }
+    }
+    let mut prev: Option<Vec<usize>> = None;
+    for i in 1..=100 {
+        let k = vbhas_motiondb::lcs(&f, &c, i as f64 * 0.02, LcsMode::Book);
+        if let Some(p) = &prev {
+            assert!(k.iter().all(|x| p.contains(x)), "δ = {}", i as f64 * 0.02);
+        }
+        prev = Some(k);
+    }
+}
