@@ -526,7 +526,7 @@ pub struct KeyframeSource {
 pub struct Keyframes {
     /// The motion they belong to.
     pub source: KeyframeSource,
-    /// `lcs` (or `uniform` for the baseline).
+    /// The extraction method: `lcs`.
     pub method: String,
     /// LCS reading used.
     pub mode: LcsMode,
