@@ -21,7 +21,8 @@ use std::process::ExitCode;
     vbhas info walk.bvh\n  \
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
-    vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json")]
+    vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
+    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -39,6 +40,8 @@ enum Command {
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
     Calib(cmd::calib::Args),
+    Keyframe(cmd::keyframe::Args),
+    Interp(cmd::interp::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -47,6 +50,8 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
         Command::Calib(args) => cmd::calib::run(args),
+        Command::Keyframe(args) => cmd::keyframe::run(args),
+        Command::Interp(args) => cmd::interp::run(args),
     }
 }
 
