@@ -1,0 +1,736 @@
+//! Automatic segmentation of a motion into primitive actions (book §6.1,
+//! spec 06 §1).
+//!
+//! # Book
+//! - §6.1.2.2: coarse segmentation on the distance curve of the current
+//!   action's first frame ([`Method::Coarse`]; spec 06 §1.3 with the fixes of
+//!   §1.8: `larger`/`smaller` the right way round, loops that end, windows
+//!   clamped to the motion, 0-based offsets).
+//! - §6.1.2.3: accurate segmentation, ISOMAP + k-means on the frames of the
+//!   two actions around each coarse cut ([`Method::Iso`], the default; spec 06
+//!   §1.4).
+//! - §6.1.3, ref. [10]: Barbič et al.'s PCA, PPCA and GMM baselines
+//!   ([`Method::Pca`], [`Method::Ppca`], [`Method::Gmm`]; spec 06 §1.5).
+//!
+//! Parameters are in seconds and become frames as `round(seconds × fps)`
+//! (spec 06 §0.1). In [`SegmentParams`], [B] marks the book's value (given
+//! at 120 fps), [O] ours, [Barbič] Barbič et al.'s (via a secondary source).
+//!
+//! The result, [`Segmentation`], is also the body of the `segments` JSON
+//! document (`{"vbhas": "segments", "version": 1, …}`, docs/formats.md).
+
+use crate::baselines;
+use crate::error::{Result, SegmentError};
+use crate::features::{distance, Features};
+use crate::isomap::isomap;
+use crate::linalg::kmeans;
+use serde::{Deserialize, Serialize};
+
+/// The document kind of a [`Segmentation`].
+pub const SEGMENTS_KIND: &str = "segments";
+/// The document version of a [`Segmentation`].
+pub const SEGMENTS_VERSION: u32 = 1;
+
+/// A segmentation method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The book's method: coarse cuts refined by ISOMAP + k-means (default).
+    Iso,
+    /// The book's coarse segmentation alone (an ablation).
+    Coarse,
+    /// Barbič et al.'s online PCA (projection-error jumps).
+    Pca,
+    /// Barbič et al.'s online probabilistic PCA (Mahalanobis-distance peaks).
+    Ppca,
+    /// Barbič et al.'s Gaussian mixture (label changes; needs the count).
+    Gmm,
+}
+
+impl Method {
+    /// The name used on the command line and in documents.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Iso => "iso",
+            Method::Coarse => "coarse",
+            Method::Pca => "pca",
+            Method::Ppca => "ppca",
+            Method::Gmm => "gmm",
+        }
+    }
+}
+
+/// Parameters of every method, in seconds where they are durations.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentParams {
+    /// Start of the reference span after the current action's first frame:
+    /// 0.5 s [B: sp = 60 frames at 120 fps].
+    pub sp_s: f64,
+    /// End of the reference span, where the scan starts; the shortest
+    /// detectable action: 2 s [B: ep = 240 frames].
+    pub ep_s: f64,
+    /// Scan window length: 1 s [B: interval = 120 frames].
+    pub interval_s: f64,
+    /// A window whose range is at least `larger × diff` fires: 1.25 [B, with
+    /// the book's α/β swap fixed].
+    pub larger: f64,
+    /// A window whose range is at most `smaller × diff` fires: 0.75 [B].
+    pub smaller: f64,
+    /// Cuts closer than this are merged into their mean: 2 s [B: 240
+    /// frames].
+    pub min_seg_s: f64,
+    /// A final scan window shorter than this is ignored: 0.5 s [O].
+    pub min_tail_s: f64,
+    /// Neighbours of the ISOMAP graph: 10 [O].
+    pub isomap_k: usize,
+    /// ISOMAP embedding dimension: 3 [B, from the book's figures].
+    pub isomap_dim: usize,
+    /// Temporal stride before ISOMAP, `None` for `max(1, round(fps/30))`
+    /// [O].
+    pub stride: Option<usize>,
+    /// Most samples in one ISOMAP window; the stride grows to keep within
+    /// it: 400 [O] (bounds the cubic eigen cost).
+    pub max_points: usize,
+    /// Half-width of an ISOMAP window around its coarse cut at most: 10 s
+    /// [O].
+    pub half_width_s: f64,
+    /// A refined cut further than this from its coarse cut is dropped in
+    /// favour of the coarse one (and flagged): 2 s [O].
+    pub refine_radius_s: f64,
+    /// Seed of k-means++ (and of the GMM's initialisation): 0 [O].
+    pub seed: u64,
+    /// k-means restarts, the lowest inertia kept: 10 [O].
+    pub kmeans_restarts: usize,
+    /// Lloyd iterations per k-means run at most: 300 [O].
+    pub kmeans_iters: usize,
+    /// PCA: frames of the first fit: 2 s [Barbič: k = 240 frames].
+    pub pca_window_s: f64,
+    /// PCA: retained energy choosing the dimension: 0.90 [Barbič].
+    pub pca_tau: f64,
+    /// PCA: lag of the error difference: 0.5 s [Barbič: ℓ = 60 frames].
+    pub pca_lag_s: f64,
+    /// PCA: a difference this many standard deviations above its mean
+    /// cuts: 3 [Barbič].
+    pub pca_sigmas: f64,
+    /// PPCA: frames of the first fit, and of the block whose Mahalanobis
+    /// distance is tracked: 1.25 s [Barbič: T = 150 frames].
+    pub ppca_window_s: f64,
+    /// PPCA: retained energy choosing the dimension: 0.95 [Barbič].
+    pub ppca_tau: f64,
+    /// PPCA: step of the fit's end: 1/12 s [Barbič: 10 frames].
+    pub ppca_step_s: f64,
+    /// PPCA: a valley-to-peak rise above this fraction of the curve's range
+    /// cuts: 0.1 [Barbič].
+    pub ppca_rise: f64,
+    /// GMM: number of Gaussians (the method needs it; the book criticises
+    /// exactly this): 4 [O].
+    pub gmm_components: usize,
+    /// GMM: EM iterations at most: 100 [O].
+    pub gmm_iters: usize,
+}
+
+impl Default for SegmentParams {
+    fn default() -> Self {
+        SegmentParams {
+            sp_s: 0.5,
+            ep_s: 2.0,
+            interval_s: 1.0,
+            larger: 1.25,
+            smaller: 0.75,
+            min_seg_s: 2.0,
+            min_tail_s: 0.5,
+            isomap_k: 10,
+            isomap_dim: 3,
+            stride: None,
+            max_points: 400,
+            half_width_s: 10.0,
+            refine_radius_s: 2.0,
+            seed: 0,
+            kmeans_restarts: 10,
+            kmeans_iters: 300,
+            pca_window_s: 2.0,
+            pca_tau: 0.90,
+            pca_lag_s: 0.5,
+            pca_sigmas: 3.0,
+            ppca_window_s: 1.25,
+            ppca_tau: 0.95,
+            ppca_step_s: 1.0 / 12.0,
+            ppca_rise: 0.1,
+            gmm_components: 4,
+            gmm_iters: 100,
+        }
+    }
+}
+
+impl SegmentParams {
+    /// `seconds` as frames at `fps`: `round(seconds × fps)`.
+    pub fn frames(seconds: f64, fps: f64) -> usize {
+        (seconds * fps).round().max(0.0) as usize
+    }
+
+    /// The ISOMAP stride at `fps`.
+    pub fn stride_at(&self, fps: f64) -> usize {
+        self.stride
+            .unwrap_or_else(|| ((fps / 30.0).round() as usize).max(1))
+            .max(1)
+    }
+
+    fn check(&self) -> Result<()> {
+        let secs = [
+            ("sp_s", self.sp_s),
+            ("ep_s", self.ep_s),
+            ("interval_s", self.interval_s),
+            ("min_seg_s", self.min_seg_s),
+            ("min_tail_s", self.min_tail_s),
+            ("half_width_s", self.half_width_s),
+            ("refine_radius_s", self.refine_radius_s),
+            ("pca_window_s", self.pca_window_s),
+            ("pca_lag_s", self.pca_lag_s),
+            ("ppca_window_s", self.ppca_window_s),
+            ("ppca_step_s", self.ppca_step_s),
+            ("larger", self.larger),
+            ("smaller", self.smaller),
+            ("pca_tau", self.pca_tau),
+            ("pca_sigmas", self.pca_sigmas),
+            ("ppca_tau", self.ppca_tau),
+            ("ppca_rise", self.ppca_rise),
+        ];
+        for (name, v) in secs {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(SegmentError::Invalid(format!(
+                    "parameter {name} must be finite and not negative, found {v}"
+                )));
+            }
+        }
+        if self.sp_s >= self.ep_s {
+            return Err(SegmentError::Invalid(format!(
+                "sp_s ({}) must be less than ep_s ({})",
+                self.sp_s, self.ep_s
+            )));
+        }
+        if self.isomap_k == 0 || self.isomap_dim == 0 || self.max_points < 4 {
+            return Err(SegmentError::Invalid(
+                "isomap_k and isomap_dim must be positive, max_points at least 4".into(),
+            ));
+        }
+        if self.gmm_components == 0 {
+            return Err(SegmentError::Invalid(
+                "gmm_components must be at least 1".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// One cut: the first frame of a new segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Cut {
+    /// 0-based frame where the new segment starts.
+    pub frame: usize,
+    /// The method's confidence in the cut, larger is surer. Iso: the
+    /// fraction of window samples whose k-means label agrees with the best
+    /// step (0.5…1); coarse: the firing window's range over the action's
+    /// (≥ `larger` or ≤ `smaller`, reported as `max(r, 1/r)`); PCA: the
+    /// error difference in standard deviations above its mean; PPCA: the
+    /// rise over the threshold R; GMM: the mean posterior of the two labels
+    /// either side.
+    pub score: f64,
+    /// Iso: the coarse cut this one refines.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coarse: Option<usize>,
+    /// Iso: whether the refinement was kept (false: it moved further than
+    /// `refine_radius_s`, so the coarse cut stands).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refined: Option<bool>,
+}
+
+/// A half-open range of frames `[start, end)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct SegmentRange {
+    /// First frame.
+    pub start: usize,
+    /// One past the last frame.
+    pub end: usize,
+}
+
+/// A segmentation: the body of the `segments` document.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Segmentation {
+    /// The method that made it.
+    pub method: Method,
+    /// Frames per second of the motion.
+    pub fps: f64,
+    /// Frames in the motion.
+    pub frames: usize,
+    /// The effective parameters.
+    pub params: SegmentParams,
+    /// Iso and coarse: the coarse cuts before refinement.
+    #[serde(default)]
+    pub coarse_cuts: Vec<usize>,
+    /// The cuts, increasing.
+    pub cuts: Vec<Cut>,
+    /// The segments `[c_k, c_{k+1})`, with `c_0 = 0` and `c_{K+1} = frames`.
+    pub segments: Vec<SegmentRange>,
+}
+
+impl Segmentation {
+    fn new(
+        method: Method,
+        f: &Features,
+        params: &SegmentParams,
+        coarse_cuts: Vec<usize>,
+        cuts: Vec<Cut>,
+    ) -> Segmentation {
+        let frames = f.frames();
+        let mut bounds = vec![0];
+        bounds.extend(cuts.iter().map(|c| c.frame));
+        bounds.push(frames);
+        let segments = bounds
+            .windows(2)
+            .map(|w| SegmentRange {
+                start: w[0],
+                end: w[1],
+            })
+            .collect();
+        Segmentation {
+            method,
+            fps: f.fps,
+            frames,
+            params: params.clone(),
+            coarse_cuts,
+            cuts,
+            segments,
+        }
+    }
+
+    /// The cut frames.
+    pub fn cut_frames(&self) -> Vec<usize> {
+        self.cuts.iter().map(|c| c.frame).collect()
+    }
+
+    /// As a `segments` JSON document.
+    pub fn to_json(&self) -> Result<String> {
+        Ok(vbhas_motion::write_document(
+            self,
+            SEGMENTS_KIND,
+            SEGMENTS_VERSION,
+        )?)
+    }
+
+    /// Reads a `segments` document, checking that its segments tile
+    /// `[0, frames)` at its cuts.
+    pub fn from_json(text: &[u8]) -> Result<Segmentation> {
+        let s: Segmentation = vbhas_motion::read_document(text, SEGMENTS_KIND, SEGMENTS_VERSION)?;
+        let mut at = 0;
+        for (i, r) in s.segments.iter().enumerate() {
+            if r.start != at || r.end <= r.start || r.end > s.frames {
+                return Err(SegmentError::Invalid(format!(
+                    "segments document: segment {i} [{}, {}) does not continue from frame {at} \
+                     within {} frames",
+                    r.start, r.end, s.frames
+                )));
+            }
+            at = r.end;
+        }
+        if at != s.frames || s.segments.len() != s.cuts.len() + 1 {
+            return Err(SegmentError::Invalid(format!(
+                "segments document: {} segments for {} cuts do not cover {} frames",
+                s.segments.len(),
+                s.cuts.len(),
+                s.frames
+            )));
+        }
+        Ok(s)
+    }
+}
+
+/// Segments a motion's features (P45 for the book's method) by `method`.
+///
+/// A constant motion gives no cut and one segment.
+///
+/// # Errors
+/// [`SegmentError::TooShort`] when the motion is shorter than the method's
+/// first window (for iso and coarse: `ep_s`), [`SegmentError::Invalid`] for
+/// bad parameters.
+pub fn segment(f: &Features, method: Method, params: &SegmentParams) -> Result<Segmentation> {
+    params.check()?;
+    let fps = f.fps;
+    let n = f.frames();
+    let needed = |what: &str, secs: f64| -> Result<()> {
+        let needed = SegmentParams::frames(secs, fps).max(2);
+        if n < needed {
+            return Err(SegmentError::TooShort {
+                frames: n,
+                seconds: n as f64 / fps,
+                needed,
+                needed_s: needed as f64 / fps,
+                what: what.to_string(),
+            });
+        }
+        Ok(())
+    };
+    let min_seg = SegmentParams::frames(params.min_seg_s, fps);
+    match method {
+        Method::Iso | Method::Coarse => {
+            needed("ep_s of coarse segmentation", params.ep_s)?;
+            let coarse = coarse_cuts(f, params);
+            let coarse_frames: Vec<usize> = coarse.iter().map(|c| c.frame).collect();
+            let cuts = if method == Method::Iso {
+                refine_all(f, params, &coarse_frames)
+            } else {
+                coarse
+            };
+            let cuts = merge_cuts(cuts, min_seg);
+            Ok(Segmentation::new(method, f, params, coarse_frames, cuts))
+        }
+        Method::Pca => {
+            needed(
+                "pca_window_s + pca_lag_s of PCA",
+                params.pca_window_s + params.pca_lag_s,
+            )?;
+            let cuts = merge_cuts(baselines::pca(f, params), min_seg);
+            Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
+        }
+        Method::Ppca => {
+            needed("2 × ppca_window_s of PPCA", 2.0 * params.ppca_window_s)?;
+            let cuts = merge_cuts(baselines::ppca(f, params), min_seg);
+            Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
+        }
+        Method::Gmm => {
+            needed("min_seg_s of GMM", params.min_seg_s)?;
+            let cuts = merge_cuts(baselines::gmm(f, params), min_seg);
+            Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
+        }
+    }
+}
+
+/// Below this, an action's distance range counts as no motion at all: the
+/// `smaller` branch cannot fire and `larger` needs a swing of
+/// `larger × STILL` [O; the book's rule would cut a constant motion
+/// everywhere, as 0 ≤ 0.75 × 0].
+const STILL: f64 = 1e-6;
+
+/// Spec 06 §1.3: the coarse cuts, before merging.
+pub(crate) fn coarse_cuts(f: &Features, p: &SegmentParams) -> Vec<Cut> {
+    let n = f.frames();
+    let fr = |s: f64| SegmentParams::frames(s, f.fps);
+    let (sp, ep, interval, min_tail) = (
+        fr(p.sp_s),
+        fr(p.ep_s).max(1),
+        fr(p.interval_s).max(1),
+        fr(p.min_tail_s),
+    );
+    let mut cuts = Vec::new();
+    let mut cur = 0;
+    let mut d = vec![0.0; n];
+    while cur + ep < n {
+        let x0 = f.row(cur);
+        for t in cur..n {
+            d[t] = distance(f.row(t), x0);
+        }
+        let span = &d[cur + sp..=cur + ep];
+        let (lo, hi) = span
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                (a.min(v), b.max(v))
+            });
+        let diff = hi - lo;
+        let still = diff < STILL;
+        let diff = diff.max(STILL);
+        let mut i = cur + ep;
+        let mut cut = None;
+        while i < n - 1 {
+            let j = (i + interval).min(n - 1);
+            if j - i < min_tail {
+                break;
+            }
+            let w = &d[i..=j];
+            let (mut a, mut b) = (0, 0);
+            for (k, &v) in w.iter().enumerate() {
+                if v > w[a] {
+                    a = k;
+                }
+                if v < w[b] {
+                    b = k;
+                }
+            }
+            let r = w[a] - w[b];
+            if r >= p.larger * diff || (!still && r <= p.smaller * diff) {
+                let ratio = (r / diff).max(1e-12);
+                cuts.push(Cut {
+                    frame: i + (a + b) / 2,
+                    score: ratio.max(1.0 / ratio),
+                    coarse: None,
+                    refined: None,
+                });
+                cut = Some(i + (a + b) / 2);
+                break;
+            }
+            i += interval;
+        }
+        match cut {
+            // A cut at `cur` itself cannot happen (i ≥ cur + ep), so the
+            // scan always moves on.
+            Some(c) => cur = c,
+            None => break,
+        }
+    }
+    cuts
+}
+
+/// Merges consecutive cuts closer than `min_seg` into their rounded mean
+/// (scores averaged) until none are, and drops cuts at frame 0.
+pub(crate) fn merge_cuts(mut cuts: Vec<Cut>, min_seg: usize) -> Vec<Cut> {
+    cuts.sort_by_key(|c| c.frame);
+    loop {
+        let pos = cuts
+            .windows(2)
+            .position(|w| w[1].frame - w[0].frame < min_seg);
+        match pos {
+            None => break,
+            Some(i) => {
+                let b = cuts.remove(i + 1);
+                let a = &mut cuts[i];
+                a.frame = (a.frame + b.frame + 1) / 2;
+                a.score = 0.5 * (a.score + b.score);
+                if a.coarse.is_some() {
+                    a.coarse = a.coarse.zip(b.coarse).map(|(x, y)| (x + y + 1) / 2);
+                }
+            }
+        }
+    }
+    cuts.retain(|c| c.frame > 0);
+    cuts
+}
+
+/// Spec 06 §1.4: each coarse cut refined on its window by ISOMAP + k-means.
+fn refine_all(f: &Features, p: &SegmentParams, coarse: &[usize]) -> Vec<Cut> {
+    let n = f.frames();
+    let fr = |s: f64| SegmentParams::frames(s, f.fps);
+    let (hw, radius) = (fr(p.half_width_s).max(1), fr(p.refine_radius_s));
+    (0..coarse.len())
+        .map(|k| {
+            let c = coarse[k];
+            let lo = if k == 0 { 0 } else { coarse[k - 1] }.max(c.saturating_sub(hw));
+            let hi = coarse.get(k + 1).copied().unwrap_or(n).min(c + hw);
+            match refine_one(f, p, lo, hi) {
+                Some((r, score)) if r.abs_diff(c) <= radius => Cut {
+                    frame: r,
+                    score,
+                    coarse: Some(c),
+                    refined: Some(true),
+                },
+                Some((_, score)) => Cut {
+                    frame: c,
+                    score,
+                    coarse: Some(c),
+                    refined: Some(false),
+                },
+                None => Cut {
+                    frame: c,
+                    score: 0.5,
+                    coarse: Some(c),
+                    refined: Some(false),
+                },
+            }
+        })
+        .collect()
+}
+
+/// The refined cut in `[lo, hi)` and the step fit's agreement, or `None`
+/// when the window is too small to embed.
+fn refine_one(f: &Features, p: &SegmentParams, lo: usize, hi: usize) -> Option<(usize, f64)> {
+    let len = hi.checked_sub(lo)?;
+    let s = p.stride_at(f.fps).max(len.div_ceil(p.max_points));
+    let idx: Vec<usize> = (lo..hi).step_by(s).collect();
+    if idx.len() < 4 {
+        return None;
+    }
+    let mut pts = Vec::with_capacity(idx.len() * f.dim);
+    for &t in &idx {
+        pts.extend_from_slice(f.row(t));
+    }
+    let y = isomap(&pts, f.dim, p.isomap_k, p.isomap_dim);
+    let km = kmeans(
+        &y,
+        p.isomap_dim,
+        2,
+        p.seed,
+        p.kmeans_restarts,
+        p.kmeans_iters,
+    );
+    let (t, agree) = step_fit(&km.labels);
+    let cut = (lo + s * t).saturating_sub(s / 2).clamp(lo + 1, hi - 1);
+    Some((cut, agree))
+}
+
+/// The best single step of a two-label sequence (spec 06 §1.4): the `t` in
+/// `1..n` minimising `#{u < t : l_u ≠ A} + #{u ≥ t : l_u ≠ B}` over both
+/// label orders, the median of ties; with the fraction of labels it
+/// explains.
+pub(crate) fn step_fit(labels: &[usize]) -> (usize, f64) {
+    let n = labels.len();
+    if n < 2 {
+        return (n / 2, 1.0);
+    }
+    // ones[t] = number of label-1 entries before t.
+    let mut ones = vec![0usize; n + 1];
+    for (i, &l) in labels.iter().enumerate() {
+        ones[i + 1] = ones[i] + usize::from(l == 1);
+    }
+    let total1 = ones[n];
+    let mut best = usize::MAX;
+    let mut ties = Vec::new();
+    for t in 1..n {
+        let before1 = ones[t];
+        let after1 = total1 - before1;
+        // A = 0, B = 1: wrong are ones before, zeros after.
+        let c01 = before1 + (n - t - after1);
+        // A = 1, B = 0.
+        let c10 = (t - before1) + after1;
+        let c = c01.min(c10);
+        if c < best {
+            best = c;
+            ties.clear();
+        }
+        if c == best {
+            ties.push(t);
+        }
+    }
+    (ties[ties.len() / 2], 1.0 - best as f64 / n as f64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::linalg::Rng;
+
+    /// Spec 06 §1.9 S1-like: two actions with different mean postures and
+    /// a period of 1 s at 120 fps.
+    fn two_actions(switch: usize, n: usize, amp_b: f64, mean_b: f64) -> Features {
+        let mut rng = Rng::new(3);
+        let mut data = Vec::new();
+        for t in 0..n {
+            let ph = t as f64 / 120.0 * std::f64::consts::TAU;
+            for d in 0..45 {
+                let phase = d as f64 * 0.37;
+                let v = if t < switch {
+                    0.4 * (ph + phase).sin()
+                } else {
+                    mean_b * ((d % 3) as f64 - 1.0) + amp_b * (ph * 1.3 + phase).sin()
+                };
+                data.push(v + 3e-3 * (rng.uniform() - 0.5));
+            }
+        }
+        Features::new(120.0, 45, data).unwrap()
+    }
+
+    #[test]
+    fn coarse_and_iso_find_a_posture_switch() {
+        let f = two_actions(720, 1440, 0.4, 0.8);
+        for m in [Method::Coarse, Method::Iso] {
+            let s = segment(&f, m, &SegmentParams::default()).unwrap();
+            let cuts = s.cut_frames();
+            assert_eq!(cuts.len(), 1, "{m:?}: {cuts:?}");
+            assert!(cuts[0].abs_diff(720) <= 60, "{m:?}: {cuts:?}");
+        }
+    }
+
+    #[test]
+    fn smaller_branch_finds_a_quieter_action() {
+        let f = two_actions(720, 1440, 0.12, 0.0);
+        let s = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let cuts = s.cut_frames();
+        assert_eq!(cuts.len(), 1, "{cuts:?}");
+        assert!(cuts[0].abs_diff(720) <= 60, "{cuts:?}");
+    }
+
+    #[test]
+    fn constant_motion_has_no_cut() {
+        let f = Features::new(120.0, 45, vec![0.3; 45 * 1000]).unwrap();
+        for m in [
+            Method::Iso,
+            Method::Coarse,
+            Method::Pca,
+            Method::Ppca,
+            Method::Gmm,
+        ] {
+            let s = segment(&f, m, &SegmentParams::default()).unwrap();
+            assert!(s.cuts.is_empty(), "{m:?}: {:?}", s.cut_frames());
+            assert_eq!(
+                s.segments,
+                vec![SegmentRange {
+                    start: 0,
+                    end: 1000
+                }]
+            );
+        }
+    }
+
+    #[test]
+    fn short_motion_is_an_error() {
+        let f = Features::new(120.0, 45, vec![0.0; 45 * 100]).unwrap();
+        let e = segment(&f, Method::Iso, &SegmentParams::default()).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                SegmentError::TooShort {
+                    frames: 100,
+                    needed: 240,
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("shorter than"), "{e}");
+    }
+
+    #[test]
+    fn step_fit_with_flips() {
+        let mut rng = Rng::new(11);
+        for truth in [20usize, 50, 81] {
+            let labels: Vec<usize> = (0..100)
+                .map(|u| {
+                    let l = usize::from(u >= truth);
+                    if rng.uniform() < 0.1 {
+                        1 - l
+                    } else {
+                        l
+                    }
+                })
+                .collect();
+            let (t, agree) = step_fit(&labels);
+            assert!(t.abs_diff(truth) <= 2, "{t} vs {truth}");
+            assert!(agree > 0.8);
+        }
+    }
+
+    #[test]
+    fn merge_joins_close_cuts() {
+        let c = |frame| Cut {
+            frame,
+            score: 1.0,
+            coarse: None,
+            refined: None,
+        };
+        let m = merge_cuts(vec![c(100), c(500), c(600), c(2000)], 240);
+        assert_eq!(
+            m.iter().map(|c| c.frame).collect::<Vec<_>>(),
+            vec![100, 550, 2000]
+        );
+    }
+
+    #[test]
+    fn document_round_trips_and_is_deterministic() {
+        let f = two_actions(720, 1440, 0.4, 0.8);
+        let a = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let b = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let text = a.to_json().unwrap();
+        assert_eq!(text, b.to_json().unwrap());
+        assert!(text.starts_with("{\n  \"vbhas\": \"segments\",\n  \"version\": 1"));
+        assert_eq!(Segmentation::from_json(text.as_bytes()).unwrap(), a);
+        let bad = text.replace("\"frames\": 1440", "\"frames\": 1441");
+        assert!(Segmentation::from_json(bad.as_bytes()).is_err());
+    }
+}

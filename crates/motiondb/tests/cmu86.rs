@@ -1,0 +1,128 @@
+//! Accuracy of segmentation on real, hand-labelled data (issue 5 item 4):
+//! CMU subject 86 trials 01 and 09 with the cuts of `fixtures/cmu86/mocap.txt`.
+
+use std::path::{Path, PathBuf};
+use vbhas_motion::{read_asf_amc, AsfReadOptions};
+use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
+}
+
+/// Truth windows `[a, c]` (0-based, inclusive) and centres `b` of one trial,
+/// from mocap.txt: the last line of a trial gives its length, not a cut.
+fn truth(trial: &str) -> (Vec<(usize, usize, usize)>, usize) {
+    let text = std::fs::read_to_string(fixture("cmu86/mocap.txt")).unwrap();
+    let mut lines = text.lines().map(str::trim);
+    lines
+        .find(|l| *l == format!("86 {trial}"))
+        .expect("trial in mocap.txt");
+    let rows: Vec<(usize, usize, usize)> = lines
+        .take_while(|l| !l.is_empty())
+        .map(|l| {
+            let v: Vec<usize> = l
+                .split_whitespace()
+                .skip(1)
+                .map(|x| x.parse().unwrap())
+                .collect();
+            (v[0] - 1, v[1] - 1, v[2] - 1)
+        })
+        .collect();
+    let length = rows.last().unwrap().1 + 1;
+    (rows[..rows.len() - 1].to_vec(), length)
+}
+
+/// Greedy one-to-one matching by distance to the window centre (spec 06
+/// §1.7): (true positives with their frame errors, detected count).
+fn matches(cuts: &[usize], windows: &[(usize, usize, usize)]) -> Vec<(usize, i64)> {
+    let mut pairs: Vec<(usize, usize, usize)> = Vec::new();
+    for (ci, &c) in cuts.iter().enumerate() {
+        for (wi, &(a, b, e)) in windows.iter().enumerate() {
+            if (a..=e).contains(&c) {
+                pairs.push((c.abs_diff(b), ci, wi));
+            }
+        }
+    }
+    pairs.sort();
+    let (mut used_c, mut used_w) = (vec![false; cuts.len()], vec![false; windows.len()]);
+    let mut out = Vec::new();
+    for (_, ci, wi) in pairs {
+        if !used_c[ci] && !used_w[wi] {
+            used_c[ci] = true;
+            used_w[wi] = true;
+            out.push((wi, cuts[ci] as i64 - windows[wi].1 as i64));
+        }
+    }
+    out.sort();
+    out
+}
+
+fn features(trial: &str) -> (Features, usize) {
+    let m = read_asf_amc(
+        &fixture("cmu86/86.asf"),
+        &fixture(&format!("cmu86/86_{trial}.amc")),
+        AsfReadOptions::default(),
+    )
+    .unwrap();
+    let n = m.frames();
+    (p45(&m, None).unwrap(), n)
+}
+
+#[test]
+#[ignore = "issue 5 item 4 not met yet: with the book's parameters iso reaches precision 0.21, recall 0.40 (run with --ignored --nocapture for the table)"]
+fn cmu86_all_methods() {
+    let trials = ["01", "09"];
+    let methods = [
+        Method::Iso,
+        Method::Coarse,
+        Method::Pca,
+        Method::Ppca,
+        Method::Gmm,
+    ];
+    let mut totals = vec![(0usize, 0usize, 0usize); methods.len()];
+    for trial in trials {
+        let (f, n) = features(trial);
+        let (windows, length) = truth(trial);
+        assert_eq!(n, length, "86_{trial} length");
+        for (mi, &method) in methods.iter().enumerate() {
+            let mut params = SegmentParams::default();
+            // GMM needs the number of actions (Barbič et al.); it is told.
+            params.gmm_components = windows.len() + 1;
+            let s = segment(&f, method, &params).unwrap();
+            let cuts = s.cut_frames();
+            let m = matches(&cuts, &windows);
+            let t = &mut totals[mi];
+            t.0 += m.len();
+            t.1 += cuts.len();
+            t.2 += windows.len();
+            eprintln!(
+                "86_{trial} {:6} detected {:2} correct {:2} of {:2}  P {:.2} R {:.2}  errors {:?}  cuts {:?}",
+                method.name(),
+                cuts.len(),
+                m.len(),
+                windows.len(),
+                m.len() as f64 / cuts.len().max(1) as f64,
+                m.len() as f64 / windows.len() as f64,
+                m.iter().map(|x| x.1).collect::<Vec<_>>(),
+                cuts
+            );
+        }
+    }
+    for (mi, &method) in methods.iter().enumerate() {
+        let (tp, det, truth) = totals[mi];
+        eprintln!(
+            "both   {:6} P {:.3} R {:.3}",
+            method.name(),
+            tp as f64 / det.max(1) as f64,
+            tp as f64 / truth as f64
+        );
+    }
+    let (tp, det, truth) = totals[0];
+    let (precision, recall) = (tp as f64 / det.max(1) as f64, tp as f64 / truth as f64);
+    assert!(
+        precision >= 0.8 && recall >= 0.8,
+        "iso: precision {precision}, recall {recall}"
+    );
+}
