@@ -37,6 +37,8 @@ enum Command {
     Info(cmd::info::Args),
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
+    Segment(cmd::segment::Args),
+    Cut(cmd::segment::CutArgs),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -44,6 +46,8 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Info(args) => cmd::info::run(args),
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
+        Command::Segment(args) => cmd::segment::run(args),
+        Command::Cut(args) => cmd::segment::run_cut(args),
     }
 }
 

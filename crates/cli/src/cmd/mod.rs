@@ -5,6 +5,7 @@
 pub mod convert;
 pub mod fk;
 pub mod info;
+pub mod segment;
 
 use crate::io::{Input, MotionSource};
 use std::fmt;
