@@ -1,6 +1,7 @@
 //! End-to-end tests of `vbhas segment` and `vbhas cut` (issue 5 items 2, 3
 //! and 8) on the CMU subject 86 fixtures.
 
+#[allow(dead_code)] // Helpers other end-to-end tests use.
 mod util;
 
 use predicates::prelude::*;

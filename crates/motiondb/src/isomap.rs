@@ -57,7 +57,7 @@ pub(crate) fn knn_graph(points: &[f64], dim: usize, k: usize) -> Vec<Vec<(usize,
         }
     }
     for list in &mut adj {
-        list.sort_by(|a, b| a.0.cmp(&b.0));
+        list.sort_by_key(|a| a.0);
         list.dedup_by(|a, b| a.0 == b.0);
     }
     if !connected(&adj) {

@@ -22,6 +22,6 @@ pub mod segment;
 pub use error::{Result, SegmentError};
 pub use features::{p45, Features, P45_DIM};
 pub use segment::{
-    segment, Cut, Method, SegmentParams, SegmentRange, Segmentation, SEGMENTS_KIND,
+    segment, CoarseCurve, Cut, Method, SegmentParams, SegmentRange, Segmentation, SEGMENTS_KIND,
     SEGMENTS_VERSION,
 };

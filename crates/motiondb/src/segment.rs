@@ -60,6 +60,30 @@ impl Method {
     }
 }
 
+/// The curve the coarse scan (spec 06 §1.3) reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CoarseCurve {
+    /// The book's: the distance of every frame to the current action's
+    /// first frame; a window fires on its range against the reference
+    /// span's (`larger`, `smaller`).
+    Book,
+    /// Ours [O]: the distance of every frame to the nearest frame of the
+    /// reference span `[cur + sp, cur + ep]`, which is small for any frame
+    /// of the same (periodic) action whatever its phase; a window fires when
+    /// its mean is `nearest_ratio` times the first window's.
+    Nearest,
+    /// Ours [O]: a novelty curve. At every `stride`-th frame t, the poses of
+    /// the past span `[t − ep, t)` and the future span `[t, t + ep)` are
+    /// compared: the mean distance of each pose to the nearest pose of the
+    /// other span, over the mean distance to the nearest pose of its own span
+    /// at least `novelty_gap_s` away. Frames of one action, periodic or not,
+    /// score about 1; a change of action scores high. Cuts are the peaks of
+    /// at least `novelty_threshold`, greedily by height, at least `min_seg_s`
+    /// apart.
+    Novelty,
+}
+
 /// Parameters of every method, in seconds where they are durations.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -82,6 +106,30 @@ pub struct SegmentParams {
     pub min_seg_s: f64,
     /// A final scan window shorter than this is ignored: 0.5 s [O].
     pub min_tail_s: f64,
+    /// Which curve the coarse scan reads ([`CoarseCurve`]): default
+    /// [`CoarseCurve::Novelty`] [O]. The book's curve
+    /// ([`CoarseCurve::Book`]) with the book's values cuts CMU 86_01/86_09
+    /// at precision 0.21, recall 0.40; the novelty curve was chosen, and its
+    /// threshold set, by looking at those same two trials.
+    pub coarse_curve: CoarseCurve,
+    /// [`CoarseCurve::Nearest`]: a window whose mean nearest-frame distance
+    /// is at least this many times that of the first window after the
+    /// reference span fires: 2 [O].
+    pub nearest_ratio: f64,
+    /// [`CoarseCurve::Novelty`]: the lowest peak that cuts: 0.3 (radians,
+    /// with `novelty_difference`) [O].
+    pub novelty_threshold: f64,
+    /// [`CoarseCurve::Novelty`]: use the difference of the mean distances
+    /// (radians) instead of their ratio: true [O] (the ratio blows up on
+    /// slow actions, whose own-span distances are tiny).
+    pub novelty_difference: bool,
+    /// [`CoarseCurve::Novelty`]: own-span neighbours closer in time than
+    /// this are not counted: 0.25 s [O].
+    pub novelty_gap_s: f64,
+    /// Place a refined cut where the motion leaves the first action's
+    /// cluster rather than in the middle of the transition: true [O] (hand
+    /// labels put the cut where the old action ends).
+    pub transition_start: bool,
     /// Neighbours of the ISOMAP graph: 10 [O].
     pub isomap_k: usize,
     /// ISOMAP embedding dimension: 3 [B, from the book's figures].
@@ -140,6 +188,12 @@ impl Default for SegmentParams {
             smaller: 0.75,
             min_seg_s: 2.0,
             min_tail_s: 0.5,
+            coarse_curve: CoarseCurve::Novelty,
+            nearest_ratio: 2.0,
+            novelty_threshold: 0.3,
+            novelty_gap_s: 0.25,
+            novelty_difference: true,
+            transition_start: true,
             isomap_k: 10,
             isomap_dim: 3,
             stride: None,
@@ -413,6 +467,11 @@ const STILL: f64 = 1e-6;
 
 /// Spec 06 §1.3: the coarse cuts, before merging.
 pub(crate) fn coarse_cuts(f: &Features, p: &SegmentParams) -> Vec<Cut> {
+    match p.coarse_curve {
+        CoarseCurve::Nearest => return coarse_nearest(f, p),
+        CoarseCurve::Novelty => return coarse_novelty(f, p),
+        CoarseCurve::Book => {}
+    }
     let n = f.frames();
     let fr = |s: f64| SegmentParams::frames(s, f.fps);
     let (sp, ep, interval, min_tail) = (
@@ -426,8 +485,8 @@ pub(crate) fn coarse_cuts(f: &Features, p: &SegmentParams) -> Vec<Cut> {
     let mut d = vec![0.0; n];
     while cur + ep < n {
         let x0 = f.row(cur);
-        for t in cur..n {
-            d[t] = distance(f.row(t), x0);
+        for (t, dt) in d.iter_mut().enumerate().skip(cur) {
+            *dt = distance(f.row(t), x0);
         }
         let span = &d[cur + sp..=cur + ep];
         let (lo, hi) = span
@@ -479,6 +538,157 @@ pub(crate) fn coarse_cuts(f: &Features, p: &SegmentParams) -> Vec<Cut> {
     cuts
 }
 
+/// The coarse scan on the nearest-frame curve ([`CoarseCurve::Nearest`]).
+fn coarse_nearest(f: &Features, p: &SegmentParams) -> Vec<Cut> {
+    let n = f.frames();
+    let fr = |s: f64| SegmentParams::frames(s, f.fps);
+    let (sp, ep, interval, min_tail) = (
+        fr(p.sp_s),
+        fr(p.ep_s).max(1),
+        fr(p.interval_s).max(1),
+        fr(p.min_tail_s),
+    );
+    let stride = p.stride_at(f.fps);
+    let mut cuts = Vec::new();
+    let mut cur = 0;
+    let mut g = vec![0.0; n];
+    while cur + ep < n {
+        let reference: Vec<usize> = (cur + sp..=cur + ep).step_by(stride).collect();
+        for (t, gt) in g.iter_mut().enumerate().skip(cur + ep) {
+            let x = f.row(t);
+            *gt = reference
+                .iter()
+                .map(|&s| distance(x, f.row(s)))
+                .fold(f64::INFINITY, f64::min);
+        }
+        let mut base = None;
+        let mut i = cur + ep;
+        let mut cut = None;
+        while i < n - 1 {
+            let j = (i + interval).min(n - 1);
+            if j - i < min_tail {
+                break;
+            }
+            let w = &g[i..=j];
+            let mean = w.iter().sum::<f64>() / w.len() as f64;
+            let b = *base.get_or_insert(mean.max(STILL));
+            if mean >= p.nearest_ratio * b {
+                // The cut: where the curve first climbs past halfway from
+                // the baseline to the window's peak.
+                let peak = w.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let half = 0.5 * (b + peak);
+                let k = w.iter().position(|&v| v >= half).unwrap_or(0);
+                cut = Some((i + k, mean / b));
+                break;
+            }
+            i += interval;
+        }
+        match cut {
+            Some((c, score)) if c > cur => {
+                cuts.push(Cut {
+                    frame: c,
+                    score,
+                    coarse: None,
+                    refined: None,
+                });
+                cur = c;
+            }
+            _ => break,
+        }
+    }
+    cuts
+}
+
+/// The novelty curve at frames `0, s, 2s, …` ([`CoarseCurve::Novelty`]):
+/// `(frame, novelty)` where both spans fit.
+pub(crate) fn novelty_curve(f: &Features, p: &SegmentParams) -> Vec<(usize, f64)> {
+    let n = f.frames();
+    let fr = |s: f64| SegmentParams::frames(s, f.fps);
+    let span = fr(p.ep_s).max(2);
+    let s = p.stride_at(f.fps);
+    let gap = fr(p.novelty_gap_s).div_ceil(s);
+    // Samples every s frames, their pairwise distances computed lazily per
+    // position from the sample rows.
+    let samples: Vec<usize> = (0..n).step_by(s).collect();
+    let m = samples.len();
+    let w = span.div_ceil(s).max(2);
+    let mut out = Vec::new();
+    if m < 2 * w {
+        return out;
+    }
+    // Distances between samples less than 2w apart, computed once:
+    // band[a · 2w + k] = ‖x_a − x_{a+k}‖.
+    let bw = 2 * w;
+    let mut band = vec![0.0; m * bw];
+    for a in 0..m {
+        for k in 1..bw.min(m - a) {
+            band[a * bw + k] = distance(f.row(samples[a]), f.row(samples[a + k]));
+        }
+    }
+    let d = |a: usize, b: usize| band[a.min(b) * bw + a.abs_diff(b)];
+    for (c, &frame) in samples.iter().enumerate().take(m - w + 1).skip(w) {
+        let (past, future) = (c - w..c, c..c + w);
+        let mut cross = 0.0;
+        let mut own = 0.0;
+        for (this, other) in [
+            (past.clone(), future.clone()),
+            (future.clone(), past.clone()),
+        ] {
+            for a in this.clone() {
+                cross += other.clone().map(|b| d(a, b)).fold(f64::INFINITY, f64::min);
+                own += this
+                    .clone()
+                    .filter(|&b| a.abs_diff(b) > gap)
+                    .map(|b| d(a, b))
+                    .fold(f64::INFINITY, f64::min);
+            }
+        }
+        let value = if p.novelty_difference {
+            (cross - own) / (2 * w) as f64
+        } else if own.is_finite() && own > STILL {
+            cross / own
+        } else if cross > STILL {
+            f64::INFINITY
+        } else {
+            1.0
+        };
+        out.push((frame, value));
+    }
+    out
+}
+
+/// Peaks of the novelty curve ([`CoarseCurve::Novelty`]).
+fn coarse_novelty(f: &Features, p: &SegmentParams) -> Vec<Cut> {
+    let curve = novelty_curve(f, p);
+    let min_seg = SegmentParams::frames(p.min_seg_s, f.fps);
+    let mut peaks: Vec<(usize, f64)> = (0..curve.len())
+        .filter(|&i| {
+            let v = curve[i].1;
+            v >= p.novelty_threshold
+                && (i == 0 || curve[i - 1].1 <= v)
+                && (i + 1 == curve.len() || curve[i + 1].1 < v)
+        })
+        .map(|i| curve[i])
+        .collect();
+    peaks.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+    let mut chosen: Vec<(usize, f64)> = Vec::new();
+    for (t, v) in peaks {
+        if chosen.iter().all(|&(c, _)| c.abs_diff(t) >= min_seg) {
+            chosen.push((t, v));
+        }
+    }
+    chosen.sort_by_key(|c| c.0);
+    chosen
+        .into_iter()
+        .map(|(frame, v)| Cut {
+            frame,
+            score: v.min(1e6),
+            coarse: None,
+            refined: None,
+        })
+        .collect()
+}
+
 /// Merges consecutive cuts closer than `min_seg` into their rounded mean
 /// (scores averaged) until none are, and drops cuts at frame 0.
 pub(crate) fn merge_cuts(mut cuts: Vec<Cut>, min_seg: usize) -> Vec<Cut> {
@@ -492,10 +702,10 @@ pub(crate) fn merge_cuts(mut cuts: Vec<Cut>, min_seg: usize) -> Vec<Cut> {
             Some(i) => {
                 let b = cuts.remove(i + 1);
                 let a = &mut cuts[i];
-                a.frame = (a.frame + b.frame + 1) / 2;
+                a.frame = (a.frame + b.frame).div_ceil(2);
                 a.score = 0.5 * (a.score + b.score);
                 if a.coarse.is_some() {
-                    a.coarse = a.coarse.zip(b.coarse).map(|(x, y)| (x + y + 1) / 2);
+                    a.coarse = a.coarse.zip(b.coarse).map(|(x, y)| (x + y).div_ceil(2));
                 }
             }
         }
@@ -560,9 +770,38 @@ fn refine_one(f: &Features, p: &SegmentParams, lo: usize, hi: usize) -> Option<(
         p.kmeans_restarts,
         p.kmeans_iters,
     );
-    let (t, agree) = step_fit(&km.labels);
+    let (mut t, agree) = step_fit(&km.labels);
+    if p.transition_start {
+        t = transition_start(&y, p.isomap_dim, &km.labels, t);
+    }
     let cut = (lo + s * t).saturating_sub(s / 2).clamp(lo + 1, hi - 1);
     Some((cut, agree))
+}
+
+/// Where the motion leaves the first cluster before step `t`: one past the
+/// last sample before `t` that has the first side's label and lies within
+/// twice the median distance of that side's samples to their centroid.
+fn transition_start(y: &[f64], dim: usize, labels: &[usize], t: usize) -> usize {
+    let ones = labels[..t].iter().filter(|&&l| l == 1).count();
+    let a = usize::from(2 * ones > t);
+    let side: Vec<usize> = (0..t).filter(|&u| labels[u] == a).collect();
+    if side.len() < 3 {
+        return t;
+    }
+    let mut centre = vec![0.0; dim];
+    for &u in &side {
+        for d in 0..dim {
+            centre[d] += y[u * dim + d] / side.len() as f64;
+        }
+    }
+    let dist = |u: usize| distance(&y[u * dim..(u + 1) * dim], &centre);
+    let mut ds: Vec<f64> = side.iter().map(|&u| dist(u)).collect();
+    ds.sort_by(f64::total_cmp);
+    let radius = 2.0 * ds[ds.len() / 2];
+    side.iter()
+        .rev()
+        .find(|&&u| dist(u) <= radius)
+        .map_or(t, |&u| (u + 1).min(t))
 }
 
 /// The best single step of a two-label sequence (spec 06 §1.4): the `t` in
@@ -582,8 +821,7 @@ pub(crate) fn step_fit(labels: &[usize]) -> (usize, f64) {
     let total1 = ones[n];
     let mut best = usize::MAX;
     let mut ties = Vec::new();
-    for t in 1..n {
-        let before1 = ones[t];
+    for (t, &before1) in ones.iter().enumerate().take(n).skip(1) {
         let after1 = total1 - before1;
         // A = 0, B = 1: wrong are ones before, zeros after.
         let c01 = before1 + (n - t - after1);

@@ -71,7 +71,7 @@ fn features(trial: &str) -> (Features, usize) {
 }
 
 #[test]
-#[ignore = "issue 5 item 4 not met yet: with the book's parameters iso reaches precision 0.21, recall 0.40 (run with --ignored --nocapture for the table)"]
+#[ignore = "issue 5 item 4 not met yet: iso reaches precision 0.73 (8 of 11), recall 0.80 (8 of 10) (run with --ignored --nocapture for the table)"]
 fn cmu86_all_methods() {
     let trials = ["01", "09"];
     let methods = [
@@ -87,9 +87,11 @@ fn cmu86_all_methods() {
         let (windows, length) = truth(trial);
         assert_eq!(n, length, "86_{trial} length");
         for (mi, &method) in methods.iter().enumerate() {
-            let mut params = SegmentParams::default();
             // GMM needs the number of actions (Barbič et al.); it is told.
-            params.gmm_components = windows.len() + 1;
+            let params = SegmentParams {
+                gmm_components: windows.len() + 1,
+                ..SegmentParams::default()
+            };
             let s = segment(&f, method, &params).unwrap();
             let cuts = s.cut_frames();
             let m = matches(&cuts, &windows);

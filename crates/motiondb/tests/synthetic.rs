@@ -1,42 +1,71 @@
-//! Segmentation of synthetic concatenations of different real clips
-//! (issue 5 item 4, spec 06 §1.9): CMU BVH clips, each retargeted to
-//! vbhas16 and turned into P45 features, joined at known frames. P45 drops
-//! the root, so joining features is joining the retargeted motions.
+//! Segmentation of synthetic concatenations of different real actions
+//! (issue 5 item 4, spec 06 §1.9): single-action pieces of the CMU 86
+//! trials (inside their hand-labelled actions) and CMU 131's walk and hop,
+//! each retargeted to vbhas16 and turned into P45 features, joined at known
+//! frames. P45 drops the root, so joining features is joining the
+//! retargeted motions.
 
-use std::path::Path;
-use vbhas_motion::{read_bvh, BvhReadOptions};
+use std::path::{Path, PathBuf};
+use vbhas_motion::{read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion};
 use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
 
-fn clip(name: &str, start: usize, end: usize) -> Features {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../fixtures/cmu-misc")
-        .join(name);
-    let m = read_bvh(&path, BvhReadOptions::default()).unwrap();
-    p45(&m.slice(start, end).unwrap(), None).unwrap()
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
+}
+
+fn amc(trial: &str) -> Motion {
+    read_asf_amc(
+        &fixture("cmu86/86.asf"),
+        &fixture(&format!("cmu86/86_{trial}.amc")),
+        AsfReadOptions::default(),
+    )
+    .unwrap()
+}
+
+fn bvh(name: &str) -> Motion {
+    read_bvh(&fixture(name), BvhReadOptions::default()).unwrap()
 }
 
 #[test]
-#[ignore = "issue 5 item 4 not met yet; run with --ignored --nocapture for the numbers"]
+#[ignore = "issue 5 item 4 not met yet: iso reaches precision 0.62, recall 0.62 here \
+            (run with --ignored --nocapture for the numbers)"]
 fn concatenations_are_cut_at_their_joins() {
-    let pieces = [
-        ("131_01.bvh", 0, 720),
-        ("131_02.bvh", 100, 820),
-        ("01_01.bvh", 0, 720),
-        ("131_03.bvh", 200, 920),
-        ("01_01.bvh", 1400, 2120),
+    let (m1, m9) = (amc("01"), amc("09"));
+    let (walk, hop) = (bvh("cmu-misc/131_01.bvh"), bvh("cmu-misc/131_03.bvh"));
+    // (motion, start, end): jump, punch, leg kick, clap, look around, walk
+    // of 86; walk and hop of 131.
+    let pieces: [(&Motion, usize, usize); 8] = [
+        (&m1, 620, 1100),
+        (&m1, 2030, 2450),
+        (&m1, 3250, 4000),
+        (&m9, 2200, 2800),
+        (&m9, 1100, 2050),
+        (&m1, 1200, 1900),
+        (&walk, 200, 800),
+        (&hop, 200, 900),
     ];
-    let orders: [&[usize]; 3] = [&[0, 1, 2, 3, 4], &[2, 0, 3, 1], &[4, 3, 0, 2, 1]];
+    let clips: Vec<Features> = pieces
+        .iter()
+        .map(|&(m, a, b)| p45(&m.slice(a, b).unwrap(), None).unwrap())
+        .collect();
+    let orders: [&[usize]; 4] = [
+        &[0, 1, 2, 3],
+        &[4, 0, 5, 2],
+        &[3, 1, 4, 5, 0],
+        &[6, 7, 6, 7],
+    ];
     let tol = 30; // ±0.25 s at 120 fps (spec 06 §1.9).
     let (mut tp, mut detected, mut truth) = (0, 0, 0);
     for order in orders {
         let mut data = Vec::new();
         let mut joins = Vec::new();
         for (i, &p) in order.iter().enumerate() {
-            let (name, a, b) = pieces[p];
             if i > 0 {
                 joins.push(data.len() / 45);
             }
-            data.extend(clip(name, a, b).data);
+            data.extend_from_slice(&clips[p].data);
         }
         let f = Features::new(120.0, 45, data).unwrap();
         let s = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
