@@ -1,12 +1,15 @@
 //! Segmentation of synthetic concatenations of different real actions
 //! (issue 5 item 4, spec 06 §1.9): single-action pieces of the CMU 86
-//! trials (inside their hand-labelled actions) and CMU 131's walk and hop,
-//! each retargeted to vbhas16 and turned into P45 features, joined at known
-//! frames. P45 drops the root, so joining features is joining the
-//! retargeted motions.
+//! trials (inside their hand-labelled actions), each retargeted to vbhas16
+//! and turned into P45 features, joined at known frames. P45 drops the
+//! root, so joining features is joining the retargeted motions.
+//!
+//! The other fixtures do not serve: the style-xia clips are 0.9–2.7 s, at
+//! or under the 2 s shortest action of the book's method, and CMU 131's
+//! "start, walk, stop" and "start, hop, stop" takes change action inside.
 
 use std::path::{Path, PathBuf};
-use vbhas_motion::{read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion};
+use vbhas_motion::{read_asf_amc, AsfReadOptions, Motion};
 use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
 
 fn fixture(rel: &str) -> PathBuf {
@@ -24,18 +27,13 @@ fn amc(trial: &str) -> Motion {
     .unwrap()
 }
 
-fn bvh(name: &str) -> Motion {
-    read_bvh(&fixture(name), BvhReadOptions::default()).unwrap()
-}
-
 #[test]
-#[ignore = "issue 5 item 4 not met yet: iso reaches precision 0.62, recall 0.62 here \
+#[ignore = "issue 5 item 4 not met yet: iso reaches precision 0.83 (15 of 18), recall 0.88 (15 of 17) \
             (run with --ignored --nocapture for the numbers)"]
 fn concatenations_are_cut_at_their_joins() {
     let (m1, m9) = (amc("01"), amc("09"));
-    let (walk, hop) = (bvh("cmu-misc/131_01.bvh"), bvh("cmu-misc/131_03.bvh"));
-    // (motion, start, end): jump, punch, leg kick, clap, look around, walk
-    // of 86; walk and hop of 131.
+    // (motion, start, end): jump, punch, leg kick, clap, look around, walk,
+    // stand and clap, walk.
     let pieces: [(&Motion, usize, usize); 8] = [
         (&m1, 620, 1100),
         (&m1, 2030, 2450),
@@ -43,18 +41,19 @@ fn concatenations_are_cut_at_their_joins() {
         (&m9, 2200, 2800),
         (&m9, 1100, 2050),
         (&m1, 1200, 1900),
-        (&walk, 200, 800),
-        (&hop, 200, 900),
+        (&m9, 2880, 3600),
+        (&m9, 100, 880),
     ];
     let clips: Vec<Features> = pieces
         .iter()
         .map(|&(m, a, b)| p45(&m.slice(a, b).unwrap(), None).unwrap())
         .collect();
-    let orders: [&[usize]; 4] = [
+    let orders: [&[usize]; 5] = [
         &[0, 1, 2, 3],
         &[4, 0, 5, 2],
         &[3, 1, 4, 5, 0],
         &[6, 7, 6, 7],
+        &[7, 6, 1, 2, 0],
     ];
     let tol = 30; // ±0.25 s at 120 fps (spec 06 §1.9).
     let (mut tp, mut detected, mut truth) = (0, 0, 0);
