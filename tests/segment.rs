@@ -124,3 +124,24 @@ fn segment_of_a_constant_motion_is_one_segment() {
     assert!(s.cuts.is_empty());
     assert_eq!(s.segments.len(), 1);
 }
+
+#[test]
+fn segment_refuses_nan_values() {
+    let dir = scratch();
+    let text = std::fs::read_to_string(fixture("cmu-misc/131_01.bvh")).unwrap();
+    let (head, frames) = text.split_at(text.find("Frame Time").unwrap());
+    let mut lines: Vec<String> = frames.lines().map(str::to_string).collect();
+    // The third frame's fourth value becomes NaN.
+    let mut values: Vec<String> = lines[3].split_whitespace().map(str::to_string).collect();
+    values[3] = "nan".into();
+    lines[3] = values.join(" ");
+    let input = dir.path().join("nan.bvh");
+    std::fs::write(&input, format!("{head}{}\n", lines.join("\n"))).unwrap();
+    vbhas()
+        .arg("segment")
+        .arg(&input)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("nan.bvh"))
+        .stderr(predicate::str::contains("expected a finite number"));
+}
