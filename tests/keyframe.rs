@@ -138,7 +138,7 @@ fn short_and_constant_motions() {
         .arg(&two)
         .assert()
         .code(1)
-        .stderr(predicate::str::contains("needs at least 3"));
+        .stderr(predicate::str::contains("needs: at least 3"));
     // Constant: frame 0 repeated; two key-frames, not converged, no error.
     let mut c = m.slice(0, 50).unwrap();
     let n = c.skeleton.channel_count();

@@ -42,6 +42,8 @@ enum Command {
     Calib(cmd::calib::Args),
     Keyframe(cmd::keyframe::Args),
     Interp(cmd::interp::Args),
+    Segment(cmd::segment::Args),
+    Cut(cmd::segment::CutArgs),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -52,6 +54,8 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Calib(args) => cmd::calib::run(args),
         Command::Keyframe(args) => cmd::keyframe::run(args),
         Command::Interp(args) => cmd::interp::run(args),
+        Command::Segment(args) => cmd::segment::run(args),
+        Command::Cut(args) => cmd::segment::run_cut(args),
     }
 }
 

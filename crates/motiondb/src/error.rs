@@ -12,15 +12,15 @@ pub enum MotionDbError {
     /// The motion core refused the motion (unmappable skeleton, bad frame…).
     #[error(transparent)]
     Motion(#[from] MotionError),
-    /// A motion too short for the algorithm.
-    #[error("motion has {frames} frames; {what} needs at least {needed}")]
+    /// A motion too short for the algorithm (or its window).
+    #[error("motion of {frames} frames is shorter than {what} needs: at least {needed}")]
     TooShort {
         /// Frames the motion has.
         frames: usize,
         /// Frames the algorithm needs.
         needed: usize,
-        /// The algorithm.
-        what: &'static str,
+        /// The algorithm, or the window and its length in seconds.
+        what: String,
     },
     /// An argument or document does not fit the motion.
     #[error("{message}")]

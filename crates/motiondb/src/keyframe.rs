@@ -660,7 +660,7 @@ fn check_length(motion: &Motion) -> Result<()> {
         return Err(MotionDbError::TooShort {
             frames: motion.frames(),
             needed: MIN_FRAMES,
-            what: "key-frame extraction",
+            what: "key-frame extraction".into(),
         });
     }
     Ok(())

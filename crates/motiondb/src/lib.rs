@@ -6,6 +6,10 @@
 //! - §6.2: key-frames by layered curve simplification; spec 06 §2.
 //!
 //! # Entry points
+//! - [`p45`]: the 45-D per-frame features of §6.1 ([`Features`]).
+//! - [`segment`]: cuts of a motion's features by a [`Method`] with
+//!   [`SegmentParams`], as a [`Segmentation`], which is also the `segments`
+//!   JSON document ([`Segmentation::to_json`], [`Segmentation::from_json`]).
 //! - [`extract_keyframes`]: a motion's key-frames by LCS on its eight bone
 //!   angles, for a count, a compression ratio or a fixed δ, as a
 //!   [`Keyframes`] document.
@@ -25,14 +29,24 @@
 //! ```
 #![deny(missing_docs)]
 
+mod baselines;
 mod error;
+pub mod features;
+mod isomap;
 mod keyframe;
+mod linalg;
+pub mod segment;
 
 pub use error::{MotionDbError, Result};
+pub use features::{p45, Features, P45_DIM};
 pub use keyframe::{
     adaptive_delta, bone_angles, candidates, check_keyframes, extract_keyframes, frame_errors, lcs,
     line_distance, rate_down, rate_up, reconstruct, reconstruction_error, uniform_keyframes,
     Adaptive, AdaptiveParams, AdaptiveStep, BoneAngles, Interp, KeyframeParams, KeyframeSource,
     Keyframes, LcsMode, ReconstructionError, Target, BONES, CENTRAL_BONE, KEYFRAMES_KIND,
     KEYFRAMES_VERSION, MIN_FRAMES,
+};
+pub use segment::{
+    segment, CoarseCurve, Cut, Method, SegmentParams, SegmentRange, Segmentation, SEGMENTS_KIND,
+    SEGMENTS_VERSION,
 };

@@ -8,6 +8,7 @@ pub mod fk;
 pub mod info;
 pub mod interp;
 pub mod keyframe;
+pub mod segment;
 
 use crate::io::{Input, MotionSource};
 use std::fmt;

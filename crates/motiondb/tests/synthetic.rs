@@ -1,0 +1,91 @@
+//! Segmentation of synthetic concatenations of different real actions
+//! (issue 5 item 4, spec 06 §1.9): single-action pieces of the CMU 86
+//! trials (inside their hand-labelled actions), each retargeted to vbhas16
+//! and turned into P45 features, joined at known frames. P45 drops the
+//! root, so joining features is joining the retargeted motions.
+//!
+//! The other fixtures do not serve: the style-xia clips are 0.9–2.7 s, at
+//! or under the 2 s shortest action of the book's method, and CMU 131's
+//! "start, walk, stop" and "start, hop, stop" takes change action inside.
+
+use std::path::{Path, PathBuf};
+use vbhas_motion::{read_asf_amc, AsfReadOptions, Motion};
+use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
+
+fn fixture(rel: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures")
+        .join(rel)
+}
+
+fn amc(trial: &str) -> Motion {
+    read_asf_amc(
+        &fixture("cmu86/86.asf"),
+        &fixture(&format!("cmu86/86_{trial}.amc")),
+        AsfReadOptions::default(),
+    )
+    .unwrap()
+}
+
+#[test]
+#[ignore = "issue 5 item 4 not met yet: iso reaches precision 0.83 (15 of 18), recall 0.88 (15 of 17) \
+            (run with --ignored --nocapture for the numbers)"]
+fn concatenations_are_cut_at_their_joins() {
+    let (m1, m9) = (amc("01"), amc("09"));
+    // (motion, start, end): jump, punch, leg kick, clap, look around, walk,
+    // stand and clap, walk.
+    let pieces: [(&Motion, usize, usize); 8] = [
+        (&m1, 620, 1100),
+        (&m1, 2030, 2450),
+        (&m1, 3250, 4000),
+        (&m9, 2200, 2800),
+        (&m9, 1100, 2050),
+        (&m1, 1200, 1900),
+        (&m9, 2880, 3600),
+        (&m9, 100, 880),
+    ];
+    let clips: Vec<Features> = pieces
+        .iter()
+        .map(|&(m, a, b)| p45(&m.slice(a, b).unwrap(), None).unwrap())
+        .collect();
+    let orders: [&[usize]; 5] = [
+        &[0, 1, 2, 3],
+        &[4, 0, 5, 2],
+        &[3, 1, 4, 5, 0],
+        &[6, 7, 6, 7],
+        &[7, 6, 1, 2, 0],
+    ];
+    let tol = 30; // ±0.25 s at 120 fps (spec 06 §1.9).
+    let (mut tp, mut detected, mut truth) = (0, 0, 0);
+    for order in orders {
+        let mut data = Vec::new();
+        let mut joins = Vec::new();
+        for (i, &p) in order.iter().enumerate() {
+            if i > 0 {
+                joins.push(data.len() / 45);
+            }
+            data.extend_from_slice(&clips[p].data);
+        }
+        let f = Features::new(120.0, 45, data).unwrap();
+        let s = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let cuts = s.cut_frames();
+        let mut used = vec![false; cuts.len()];
+        let mut errors = Vec::new();
+        for &j in &joins {
+            let best = (0..cuts.len())
+                .filter(|&c| !used[c] && cuts[c].abs_diff(j) <= tol)
+                .min_by_key(|&c| cuts[c].abs_diff(j));
+            if let Some(c) = best {
+                used[c] = true;
+                errors.push(cuts[c] as i64 - j as i64);
+            }
+        }
+        eprintln!("joins {joins:?} cuts {cuts:?} errors {errors:?}");
+        tp += errors.len();
+        detected += cuts.len();
+        truth += joins.len();
+    }
+    let (p, r) = (tp as f64 / detected.max(1) as f64, tp as f64 / truth as f64);
+    eprintln!("synthetic iso: precision {p:.3} recall {r:.3}");
+    assert!(p >= 0.95 && r >= 0.95, "precision {p}, recall {r}");
+}
