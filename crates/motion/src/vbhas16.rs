@@ -360,6 +360,17 @@ impl JointMap {
         })
     }
 
+    /// `map` if given, else the one [`JointMap::detect`] finds.
+    pub fn given_or_detected<'a>(
+        skeleton: &Skeleton,
+        map: Option<&'a JointMap>,
+    ) -> Result<std::borrow::Cow<'a, JointMap>> {
+        match map {
+            Some(m) => Ok(std::borrow::Cow::Borrowed(m)),
+            None => Ok(std::borrow::Cow::Owned(JointMap::detect(skeleton)?)),
+        }
+    }
+
     /// A map read from a `joint_map` document (docs/formats.md):
     /// `{"vbhas": "joint_map", "version": 1, "joints": {"Root": "pelvis", …}}`,
     /// one source node name for each of the 16 joints.
@@ -467,14 +478,7 @@ fn kabsch(pairs: &[(DVec3, DVec3, f64)]) -> Option<DQuat> {
 /// preset). Offsets are the source's rest distances between mapped joints,
 /// in the source unit; rotations as the module header explains.
 pub fn retarget_vbhas16(motion: &Motion, map: Option<&JointMap>) -> Result<Motion> {
-    let detected;
-    let map = match map {
-        Some(m) => m,
-        None => {
-            detected = JointMap::detect(&motion.skeleton)?;
-            &detected
-        }
-    };
+    let map = &*JointMap::given_or_detected(&motion.skeleton, map)?;
     let src = &motion.skeleton;
     let rest = src.rest_positions();
     let n_src = src.joints.len();

@@ -65,14 +65,7 @@ pub type BoneAngles = [f64; 8];
 /// the joints it lacks. A bone of zero length (or a zero central bone)
 /// gives the angle π/2, the angle of no information.
 pub fn bone_angles(motion: &Motion, map: Option<&JointMap>) -> Result<Vec<BoneAngles>> {
-    let detected;
-    let map = match map {
-        Some(m) => m,
-        None => {
-            detected = JointMap::detect(&motion.skeleton)?;
-            &detected
-        }
-    };
+    let map = &*JointMap::given_or_detected(&motion.skeleton, map)?;
     let nodes = motion.skeleton.joints.len();
     let world = fk_all(motion);
     Ok(world
@@ -680,14 +673,7 @@ pub fn extract_keyframes(
     params: &KeyframeParams,
 ) -> Result<Keyframes> {
     check_length(motion)?;
-    let detected;
-    let map = match map {
-        Some(m) => m,
-        None => {
-            detected = JointMap::detect(&motion.skeleton)?;
-            &detected
-        }
-    };
+    let map = &*JointMap::given_or_detected(&motion.skeleton, map)?;
     let features = bone_angles(motion, Some(map))?;
     let cands = candidates(&features);
     let n = features.len();
