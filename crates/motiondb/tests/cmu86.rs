@@ -1,5 +1,23 @@
 //! Accuracy of segmentation on real, hand-labelled data (issue 5 item 4):
 //! CMU subject 86 trials 01 and 09 with the cuts of `fixtures/cmu86/mocap.txt`.
+//!
+//! Why iso misses (probed on branch seg2, none of it committed as a
+//! default; numbers are cut frames, 0-based):
+//! - 86_09 1318 (extra): the novelty peak there is 1.00, higher than 8 of
+//!   the 10 true cuts' (0.63 to 1.09), and the two sides of the
+//!   refined cut are as well separated as at true cuts (centroid distance
+//!   over RMS spread 4.4 in the ISOMAP embedding, 4.1 in P45; true cuts 2.4
+//!   to 7.5 and 0.9 to 4.7). The 300 frames 1018..1318 differ from the rest
+//!   of "look around"; a cut-significance test on the embedding cannot drop
+//!   this cut without dropping true ones.
+//! - 86_01 3278 (hand 3199, window ends 3249) and 86_09 3598 (window starts
+//!   3599): placement. Where the motion leaves the first cluster gives 3280
+//!   and 3600 at 30 fps sampling; the middle of the transition (leave and
+//!   enter averaged) gives 3288 and 3623 but moves 86_09's 2846 to 2914
+//!   (window 2824..2879) and keeps 8 of 11; placing at the k-means step
+//!   alone keeps 7 of 11; widening or narrowing the cluster radius (1.5 to 3
+//!   median distances, 80th percentile to the maximum) keeps 6 to 8 of 11. The
+//!   errors of matched cuts are as wide as the ±50-frame windows.
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, AsfReadOptions};

@@ -7,6 +7,17 @@
 //! The other fixtures do not serve: the style-xia clips are 0.9–2.7 s, at
 //! or under the 2 s shortest action of the book's method, and CMU 131's
 //! "start, walk, stop" and "start, hop, stop" takes change action inside.
+//! (The style-xia clips of at least 2 s are all content 01, walking;
+//! `fk-oracle/walk01.bvh` is a 4.2 s walk too, so other fixtures give at
+//! most walk against hop, without labels for where 131's hop is pure.)
+//!
+//! Why iso misses, and why this test is not independent of `cmu86.rs`:
+//! the extra cut at 218 in order 2 is 86_09 frame 1318, the same extra cut
+//! as on the real trial (the look-around piece 1100..2050 changes motion
+//! there); the late cuts at 2178 (join 2130) and 1074 (join 1020) fall 50
+//! frames into pieces whose first frames ISOMAP groups with the previous
+//! piece: the leg-kick piece 86_01 3250..4000 starts with the same stretch
+//! 3250..3300 that puts the real cut at 3278 rather than 3199.
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, AsfReadOptions, Motion};
