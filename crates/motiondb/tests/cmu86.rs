@@ -18,6 +18,14 @@
 //!   alone keeps 7 of 11; widening or narrowing the cluster radius (1.5 to 3
 //!   median distances, 80th percentile to the maximum) keeps 6 to 8 of 11. The
 //!   errors of matched cuts are as wide as the ±50-frame windows.
+//! - Other probes: a Foote checkerboard novelty (mean cross-block over mean
+//!   within-block distance, blocks of 1 s or 2 s at 30 fps) as the coarse
+//!   curve has true peaks of 1.6 to 1.8 on 86_01 but 2.4 to 5.3 on 86_09,
+//!   where "look around" peaks at 3.9 (1356) and 3.2 (1824): iso P 0.35 /
+//!   R 0.70 and P 0.30 / R 0.60 at a ratio of 1.0, and no single ratio
+//!   separates true from extra peaks across both trials. Appending joint
+//!   velocities (× 0.05 to 0.4 s) to the poses ISOMAP embeds keeps 7 or 8
+//!   of 11; 3598 and 3283 to 3303 do not move.
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, AsfReadOptions};
