@@ -12,22 +12,32 @@ use vbhas_motiondb::Keyframes;
 
 const CLIP: &str = "style-xia/angry_13_000.bvh";
 
+/// Both methods, end to end: `vbhas keyframe --method M` then `vbhas
+/// interp`. The default is refine.
 #[test]
 fn keyframe_then_interp_round_trip() {
+    for method in ["refine", "lcs", "default"] {
+        round_trip(method);
+    }
+}
+
+fn round_trip(method: &str) {
     let dir = scratch();
     let kf = dir.path().join("kf.json");
     let out = dir.path().join("out.bvh");
-    vbhas()
-        .args([
-            "keyframe",
-            fixture(CLIP).to_str().unwrap(),
-            "--count",
-            "14",
-            "-o",
-        ])
-        .arg(&kf)
-        .assert()
-        .success();
+    let mut cmd = vbhas();
+    cmd.args([
+        "keyframe",
+        fixture(CLIP).to_str().unwrap(),
+        "--count",
+        "14",
+        "-o",
+    ])
+    .arg(&kf);
+    if method != "default" {
+        cmd.args(["--method", method]);
+    }
+    cmd.assert().success();
     let text = std::fs::read(&kf).unwrap();
     assert!(String::from_utf8_lossy(&text)
         .starts_with("{\n  \"vbhas\": \"keyframes\",\n  \"version\": 1"));
@@ -36,9 +46,22 @@ fn keyframe_then_interp_round_trip() {
     assert_eq!(doc.source.frames, m.frames());
     assert_eq!(doc.keyframes.first(), Some(&0));
     assert_eq!(doc.keyframes.last(), Some(&(m.frames() - 1)));
-    let a = doc.adaptive.as_ref().unwrap();
-    assert!(a.count.abs_diff(14) <= 1, "{} key-frames", a.count);
-    assert_eq!(doc.mode.name(), "strict");
+    if method == "lcs" {
+        assert_eq!(doc.method, "lcs");
+        let a = doc.adaptive.as_ref().unwrap();
+        assert!(a.count.abs_diff(14) <= 1, "{} key-frames", a.count);
+        assert_eq!(doc.mode.map(|m| m.name()), Some("strict"));
+        assert_eq!(doc.feature, "bone_angles_8");
+    } else {
+        assert_eq!(doc.method, "refine");
+        assert_eq!(doc.keyframes.len(), 14);
+        assert!(doc.mode.is_none() && doc.delta.is_none() && doc.adaptive.is_none());
+        assert_eq!(doc.feature, "pose_expmaps");
+        assert!(doc.candidates.is_empty());
+        assert_eq!(doc.error.len(), m.frames());
+        let text = String::from_utf8_lossy(&text);
+        assert!(!text.contains("\"mode\"") && !text.contains("\"delta\""));
+    }
     vbhas()
         .args(["-v", "interp", fixture(CLIP).to_str().unwrap()])
         .arg(&kf)
@@ -68,6 +91,8 @@ fn book_mode_and_fixed_delta_and_amc() {
         .args([
             "keyframe",
             fixture(CLIP).to_str().unwrap(),
+            "--method",
+            "lcs",
             "--mode",
             "book",
             "--delta",
@@ -77,8 +102,8 @@ fn book_mode_and_fixed_delta_and_amc() {
         .unwrap();
     assert!(out.status.success());
     let doc = Keyframes::from_json(&out.stdout).unwrap();
-    assert_eq!(doc.mode.name(), "book");
-    assert_eq!(doc.delta, 0.3);
+    assert_eq!(doc.mode.map(|m| m.name()), Some("book"));
+    assert_eq!(doc.delta, Some(0.3));
     assert!(doc.adaptive.is_none());
     let out = vbhas()
         .args([
@@ -97,6 +122,20 @@ fn book_mode_and_fixed_delta_and_amc() {
     let doc = Keyframes::from_json(&out.stdout).unwrap();
     assert_eq!(doc.source.joint_map, "cmu-asf");
     assert!(doc.compression_ratio > 8.0 && doc.compression_ratio < 12.0);
+}
+
+#[test]
+fn delta_is_for_lcs_only() {
+    vbhas()
+        .args([
+            "keyframe",
+            fixture(CLIP).to_str().unwrap(),
+            "--delta",
+            "0.2",
+        ])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("--method lcs"));
 }
 
 #[test]
@@ -148,10 +187,25 @@ fn short_and_constant_motions() {
     }
     let constant = dir.path().join("constant.bvh");
     std::fs::write(&constant, vbhas_motion::bvh_bytes(&c)).unwrap();
+    // refine: the count asked for, evenly spread (nothing to improve).
     let out = vbhas()
         .arg("keyframe")
         .arg(&constant)
         .args(["--count", "5"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc = Keyframes::from_json(&out.stdout).unwrap();
+    assert_eq!(doc.keyframes, [0, 12, 25, 37, 49]);
+    assert!(doc.error.iter().all(|&e| e == 0.0));
+    let out = vbhas()
+        .arg("keyframe")
+        .arg(&constant)
+        .args(["--count", "5", "--method", "lcs"])
         .output()
         .unwrap();
     assert!(

@@ -1,5 +1,6 @@
-//! Reconstruction error against compression ratio, LCS against uniform
-//! sampling, for fixture clips (docs/keyframes.md).
+//! Reconstruction error against compression ratio: refine (ours, the
+//! default), the book's LCS and uniform sampling, for fixture clips
+//! (docs/keyframes.md).
 //!
 //! `cargo run --release -p vbhas-motiondb --example keyframe_table [-- --png docs/keyframes.png]`
 //! prints a Markdown table and, with `--png`, draws it.
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion};
 use vbhas_motiondb::{
     extract_keyframes, reconstruct, reconstruction_error, uniform_keyframes, Interp,
-    KeyframeParams, ReconstructionError, Target,
+    KeyframeParams, Method, ReconstructionError, Target,
 };
 
 const RATIOS: [f64; 8] = [5.0, 8.0, 10.0, 15.0, 20.0, 25.0, 30.0, 40.0];
@@ -35,15 +36,37 @@ fn clips() -> Vec<(String, Motion)> {
     out
 }
 
-/// (key-frames used, LCS error, uniform error) at one ratio.
-fn row(m: &Motion, ratio: f64) -> (usize, ReconstructionError, ReconstructionError) {
-    let k = extract_keyframes(m, None, Target::Ratio(ratio), &KeyframeParams::default())
+/// One ratio's errors.
+struct Row {
+    /// Key-frames refine and uniform sampling use (the target count).
+    n: usize,
+    /// Key-frames LCS reached.
+    n_lcs: usize,
+    refine: ReconstructionError,
+    lcs: ReconstructionError,
+    uniform: ReconstructionError,
+}
+
+fn error_of(m: &Motion, keys: &[usize]) -> ReconstructionError {
+    reconstruction_error(m, &reconstruct(m, keys, Interp::Pchip).unwrap()).unwrap()
+}
+
+fn row(m: &Motion, ratio: f64) -> Row {
+    let ours = extract_keyframes(m, None, Target::Ratio(ratio), &KeyframeParams::default())
         .expect("key-frames");
-    let lcs =
-        reconstruction_error(m, &reconstruct(m, &k.keyframes, Interp::Pchip).unwrap()).unwrap();
-    let u = uniform_keyframes(m.frames(), k.keyframes.len());
-    let us = reconstruction_error(m, &reconstruct(m, &u, Interp::Pchip).unwrap()).unwrap();
-    (k.keyframes.len(), lcs, us)
+    let lcs_params = KeyframeParams {
+        method: Method::Lcs,
+        ..Default::default()
+    };
+    let lcs = extract_keyframes(m, None, Target::Ratio(ratio), &lcs_params).expect("key-frames");
+    let n = ours.keyframes.len();
+    Row {
+        n,
+        n_lcs: lcs.keyframes.len(),
+        refine: error_of(m, &ours.keyframes),
+        lcs: error_of(m, &lcs.keyframes),
+        uniform: error_of(m, &uniform_keyframes(m.frames(), n)),
+    }
 }
 
 fn main() {
@@ -55,22 +78,32 @@ fn main() {
         .map(PathBuf::from);
     let mut series = Vec::new();
     println!(
-        "| clip | frames | ratio | key-frames | LCS mm | uniform mm | LCS deg | uniform deg |"
+        "| clip | frames | ratio | key-frames (LCS) | refine [O] mm | LCS mm | uniform mm | refine [O] deg | LCS deg | uniform deg |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (name, m) in clips() {
         let mut pts = Vec::new();
         for r in RATIOS {
-            let (n, l, u) = row(&m, r);
+            let w = row(&m, r);
             println!(
-                "| {name} | {} | {r} | {n} | {:.1} | {:.1} | {:.2} | {:.2} |",
+                "| {name} | {} | {r} | {} ({}) | **{:.1}** | {:.1} | {:.1} | **{:.2}** | {:.2} | {:.2} |",
                 m.frames(),
-                l.position_mm,
-                u.position_mm,
-                l.angle_deg,
-                u.angle_deg
+                w.n,
+                w.n_lcs,
+                w.refine.position_mm,
+                w.lcs.position_mm,
+                w.uniform.position_mm,
+                w.refine.angle_deg,
+                w.lcs.angle_deg,
+                w.uniform.angle_deg
             );
-            pts.push((m.frames() as f64 / n as f64, l.position_mm, u.position_mm));
+            pts.push((
+                m.frames() as f64 / w.n as f64,
+                w.refine.position_mm,
+                m.frames() as f64 / w.n_lcs as f64,
+                w.lcs.position_mm,
+                w.uniform.position_mm,
+            ));
         }
         series.push((name, pts));
     }
@@ -86,17 +119,28 @@ mod plot {
     use image::{Rgb, RgbImage};
     use std::path::Path;
 
-    /// A clip's name and its (ratio, LCS mm, uniform mm) points.
-    pub type Series = (String, Vec<(f64, f64, f64)>);
+    /// A clip's name and its (ratio, refine mm, LCS ratio, LCS mm,
+    /// uniform mm) points (uniform at refine's ratio).
+    pub type Series = (String, Vec<(f64, f64, f64, f64, f64)>);
 
     const W: u32 = 800;
     const H: u32 = 500;
     const M: f64 = 50.0;
 
-    fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: Rgb<u8>, dashed: bool) {
+    /// Solid, dashed, or dotted.
+    #[derive(Clone, Copy, PartialEq)]
+    enum Style {
+        Solid,
+        Dashed,
+        Dotted,
+    }
+
+    fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), c: Rgb<u8>, style: Style) {
         let steps = ((b.0 - a.0).abs().max((b.1 - a.1).abs()) as usize).max(1);
         for i in 0..=steps {
-            if dashed && (i / 6) % 2 == 1 {
+            if style == Style::Dashed && (i / 6) % 2 == 1
+                || style == Style::Dotted && (i / 2) % 3 != 0
+            {
                 continue;
             }
             let t = i as f64 / steps as f64;
@@ -112,12 +156,13 @@ mod plot {
         }
     }
 
-    /// Error (mm, y) against compression ratio (x, 0–45): solid LCS, dashed
-    /// uniform; one colour per clip; grid every 5 in x and every 10 mm in y.
+    /// Error (mm, y) against compression ratio (x, 0–45): solid refine,
+    /// dashed uniform, dotted LCS; one colour per clip; grid every 5 in x and
+    /// every 10 mm in y.
     pub fn draw(path: &Path, series: &[Series]) {
         let ymax = series
             .iter()
-            .flat_map(|(_, p)| p.iter().map(|q| q.1.max(q.2)))
+            .flat_map(|(_, p)| p.iter().map(|q| q.1.max(q.3).max(q.4)))
             .fold(10.0f64, f64::max);
         let ymax = (ymax / 10.0).ceil() * 10.0;
         let xmax = 45.0;
@@ -131,22 +176,24 @@ mod plot {
         let grey = Rgb([220, 220, 220]);
         for i in 0..=9 {
             let x = i as f64 * 5.0;
-            line(&mut img, to(x, 0.0), to(x, ymax), grey, false);
+            line(&mut img, to(x, 0.0), to(x, ymax), grey, Style::Solid);
         }
         let mut y = 0.0;
         while y <= ymax {
-            line(&mut img, to(0.0, y), to(xmax, y), grey, false);
+            line(&mut img, to(0.0, y), to(xmax, y), grey, Style::Solid);
             y += 10.0;
         }
         let black = Rgb([0, 0, 0]);
-        line(&mut img, to(0.0, 0.0), to(xmax, 0.0), black, false);
-        line(&mut img, to(0.0, 0.0), to(0.0, ymax), black, false);
+        line(&mut img, to(0.0, 0.0), to(xmax, 0.0), black, Style::Solid);
+        line(&mut img, to(0.0, 0.0), to(0.0, ymax), black, Style::Solid);
         let colours = [Rgb([200, 30, 30]), Rgb([30, 80, 200]), Rgb([30, 150, 60])];
         for (s, (_, pts)) in series.iter().enumerate() {
             let c = colours[s % colours.len()];
             for w in pts.windows(2) {
-                line(&mut img, to(w[0].0, w[0].1), to(w[1].0, w[1].1), c, false);
-                line(&mut img, to(w[0].0, w[0].2), to(w[1].0, w[1].2), c, true);
+                let (p, q) = (w[0], w[1]);
+                line(&mut img, to(p.0, p.1), to(q.0, q.1), c, Style::Solid);
+                line(&mut img, to(p.0, p.4), to(q.0, q.4), c, Style::Dashed);
+                line(&mut img, to(p.2, p.3), to(q.2, q.3), c, Style::Dotted);
             }
         }
         img.save(path).expect("cannot write the PNG");

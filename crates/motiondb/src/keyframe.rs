@@ -497,13 +497,58 @@ impl Target {
     }
 }
 
+/// How [`extract_keyframes`] chooses key-frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Method {
+    /// Ours (`[O]`, [`crate::refine()`]): uniform sampling refined by moving
+    /// key-frames to lower the estimated reconstruction error of the whole
+    /// pose. The default.
+    #[default]
+    Refine,
+    /// The book's layered curve simplification on the eight bone angles.
+    Lcs,
+}
+
+impl Method {
+    /// The name used on the command line and in documents.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Refine => "refine",
+            Method::Lcs => "lcs",
+        }
+    }
+}
+
+/// Parameters of [`Method::Refine`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RefineParams {
+    /// Most sweeps over the key-frames (it stops earlier when a sweep moves
+    /// none).
+    pub passes: usize,
+    /// Farthest a key-frame moves in one step, in frames.
+    pub radius: usize,
+}
+
+impl Default for RefineParams {
+    fn default() -> Self {
+        RefineParams {
+            passes: 3,
+            radius: 2,
+        }
+    }
+}
+
 /// Parameters of [`extract_keyframes`].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct KeyframeParams {
-    /// LCS reading.
+    /// Which method.
+    pub method: Method,
+    /// LCS reading ([`Method::Lcs`]).
     pub mode: LcsMode,
-    /// Adaptive δ loop, for a count or ratio target.
+    /// Adaptive δ loop, for a count or ratio target ([`Method::Lcs`]).
     pub adaptive: AdaptiveParams,
+    /// Refinement ([`Method::Refine`]).
+    pub refine: RefineParams,
 }
 
 /// Where a [`Keyframes`] document's motion came from.
@@ -526,22 +571,28 @@ pub struct KeyframeSource {
 pub struct Keyframes {
     /// The motion they belong to.
     pub source: KeyframeSource,
-    /// The extraction method: `lcs`.
+    /// The extraction method: `refine` or `lcs`.
     pub method: String,
-    /// LCS reading used.
-    pub mode: LcsMode,
-    /// The feature the curve is made of (`bone_angles_8`).
+    /// LCS reading used; absent for `refine`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mode: Option<LcsMode>,
+    /// The feature the curve is made of (`bone_angles_8` for LCS,
+    /// `pose_expmaps` for refine).
     pub feature: String,
-    /// δ used.
-    pub delta: f64,
+    /// δ used (LCS); absent for `refine`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub delta: Option<f64>,
     /// Key-frames: sorted 0-based frame indices, first and last included.
     pub keyframes: Vec<usize>,
-    /// Candidate key-frames (extrema of the bone-angle curves).
+    /// Candidate key-frames (extrema of the bone-angle curves; empty for
+    /// `refine`).
     pub candidates: Vec<usize>,
     /// Frames / key-frames.
     pub compression_ratio: f64,
-    /// Per frame: eq. (6-5) distance (radians) of its bone angles from the
-    /// chord of its key-frame interval; 0 at key-frames.
+    /// Per frame, 0 at key-frames. LCS: eq. (6-5) distance (radians) of its
+    /// bone angles from the chord of its key-frame interval. Refine: the
+    /// estimated error of its reconstruction, mm of joint position plus
+    /// [`crate::ANGLE_WEIGHT`] × degrees of joint angle.
     pub error: Vec<f64>,
     /// The adaptive δ search, for a count or ratio target.
     pub adaptive: Option<Adaptive>,
@@ -559,9 +610,11 @@ struct KeyframesIn {
     _version: Option<serde::de::IgnoredAny>,
     source: KeyframeSource,
     method: String,
-    mode: LcsMode,
+    #[serde(default)]
+    mode: Option<LcsMode>,
     feature: String,
-    delta: f64,
+    #[serde(default)]
+    delta: Option<f64>,
     keyframes: Vec<usize>,
     candidates: Vec<usize>,
     compression_ratio: f64,
@@ -666,13 +719,16 @@ fn check_length(motion: &Motion) -> Result<()> {
     Ok(())
 }
 
-/// Key-frames of a motion by LCS on its bone angles (spec 06 §2): the
-/// candidates, then a fixed δ or the adaptive search for a count.
+/// Key-frames of a motion. [`Method::Refine`] (default): the requested
+/// count, by refinement of uniform samples on the whole pose
+/// ([`crate::refine()`]). [`Method::Lcs`]: LCS on its bone angles (spec 06
+/// §2): the candidates, then a fixed δ or the adaptive search for a count.
 ///
 /// Errors: fewer than [`MIN_FRAMES`] frames, an unmappable skeleton (the
-/// error lists the joints), a count above the frame count or below 2, a bad
-/// ratio or δ. A constant motion is no error: every δ gives its two ends,
-/// and a larger count is reported as not converged.
+/// error lists the joints; both methods record the vbhas16 mapping), a
+/// count above the frame count or below 2, a bad ratio or δ, a δ target for
+/// refine. A constant motion is no error: every δ gives its two ends, and a
+/// larger count is reported as not converged (LCS).
 pub fn extract_keyframes(
     motion: &Motion,
     map: Option<&JointMap>,
@@ -688,10 +744,36 @@ pub fn extract_keyframes(
             &detected
         }
     };
+    let n = motion.frames();
+    let desired = target.desired(n)?;
+    if params.method == Method::Refine {
+        let Some(k) = desired else {
+            return Err(MotionDbError::invalid(
+                "a fixed δ applies to LCS only; give the refine method a count or a ratio",
+            ));
+        };
+        let curve = crate::refine::pose_curve(motion, &uniform_keyframes(n, k))?;
+        let (keyframes, error) =
+            crate::refine::refine(&curve, k, params.refine.passes, params.refine.radius);
+        return Ok(Keyframes {
+            source: KeyframeSource {
+                frames: n,
+                fps: motion.fps(),
+                joint_map: map.preset.clone(),
+            },
+            method: Method::Refine.name().into(),
+            mode: None,
+            feature: "pose_expmaps".into(),
+            delta: None,
+            compression_ratio: n as f64 / keyframes.len() as f64,
+            error,
+            keyframes,
+            candidates: Vec::new(),
+            adaptive: None,
+        });
+    }
     let features = bone_angles(motion, Some(map))?;
     let cands = candidates(&features);
-    let n = features.len();
-    let desired = target.desired(n)?;
     let (delta, adaptive) = match (target, desired) {
         (Target::Delta(d), _) => (d, None),
         (_, k) => {
@@ -709,10 +791,10 @@ pub fn extract_keyframes(
             fps: motion.fps(),
             joint_map: map.preset.clone(),
         },
-        method: "lcs".into(),
-        mode: params.mode,
+        method: Method::Lcs.name().into(),
+        mode: Some(params.mode),
         feature: "bone_angles_8".into(),
-        delta,
+        delta: Some(delta),
         compression_ratio: n as f64 / keyframes.len() as f64,
         error: frame_errors(&features, &keyframes),
         keyframes,
@@ -746,29 +828,40 @@ fn pchip_slopes(xs: &[f64], ys: &[f64]) -> Vec<f64> {
     }
     let mut d = vec![0.0; n];
     for k in 1..n - 1 {
-        if s[k - 1] * s[k] > 0.0 {
-            let w1 = 2.0 * h[k] + h[k - 1];
-            let w2 = h[k] + 2.0 * h[k - 1];
-            d[k] = (w1 + w2) / (w1 / s[k - 1] + w2 / s[k]);
-        }
+        d[k] = interior_slope(h[k - 1], h[k], s[k - 1], s[k]);
     }
-    let end = |h0: f64, h1: f64, s0: f64, s1: f64| {
-        let e = ((2.0 * h0 + h1) * s0 - h0 * s1) / (h0 + h1);
-        if e * s0 <= 0.0 {
-            0.0
-        } else if s0 * s1 <= 0.0 && e.abs() > (3.0 * s0).abs() {
-            3.0 * s0
-        } else {
-            e
-        }
-    };
-    d[0] = end(h[0], h[1], s[0], s[1]);
-    d[n - 1] = end(h[n - 2], h[n - 3], s[n - 2], s[n - 3]);
+    d[0] = end_slope(h[0], h[1], s[0], s[1]);
+    d[n - 1] = end_slope(h[n - 2], h[n - 3], s[n - 2], s[n - 3]);
     d
 }
 
+/// Fritsch–Carlson slope at an interior point, from the widths `h0`, `h1`
+/// and secant slopes `s0`, `s1` of the intervals before and after it.
+pub(crate) fn interior_slope(h0: f64, h1: f64, s0: f64, s1: f64) -> f64 {
+    if s0 * s1 > 0.0 {
+        let w1 = 2.0 * h1 + h0;
+        let w2 = h1 + 2.0 * h0;
+        (w1 + w2) / (w1 / s0 + w2 / s1)
+    } else {
+        0.0
+    }
+}
+
+/// The shape-preserving end slope, from the end interval (`h0`, `s0`) and
+/// the one next to it (`h1`, `s1`).
+pub(crate) fn end_slope(h0: f64, h1: f64, s0: f64, s1: f64) -> f64 {
+    let e = ((2.0 * h0 + h1) * s0 - h0 * s1) / (h0 + h1);
+    if e * s0 <= 0.0 {
+        0.0
+    } else if s0 * s1 <= 0.0 && e.abs() > (3.0 * s0).abs() {
+        3.0 * s0
+    } else {
+        e
+    }
+}
+
 /// The cubic Hermite value at `x` in `[x0, x1]`.
-fn hermite(x: f64, x0: f64, x1: f64, y0: f64, y1: f64, d0: f64, d1: f64) -> f64 {
+pub(crate) fn hermite(x: f64, x0: f64, x1: f64, y0: f64, y1: f64, d0: f64, d1: f64) -> f64 {
     let h = x1 - x0;
     let t = (x - x0) / h;
     let (t2, t3) = (t * t, t * t * t);
@@ -1180,9 +1273,9 @@ mod tests {
                 joint_map: "vbhas16".into(),
             },
             method: "lcs".into(),
-            mode: LcsMode::Strict,
+            mode: Some(LcsMode::Strict),
             feature: "bone_angles_8".into(),
-            delta: 0.1,
+            delta: Some(0.1),
             compression_ratio: 120.0 / k.len() as f64,
             error: frame_errors(&features, &k),
             keyframes: k,

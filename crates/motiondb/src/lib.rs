@@ -27,12 +27,14 @@
 
 mod error;
 mod keyframe;
+mod refine;
 
 pub use error::{MotionDbError, Result};
 pub use keyframe::{
     adaptive_delta, bone_angles, candidates, check_keyframes, extract_keyframes, frame_errors, lcs,
     line_distance, rate_down, rate_up, reconstruct, reconstruction_error, uniform_keyframes,
     Adaptive, AdaptiveParams, AdaptiveStep, BoneAngles, Interp, KeyframeParams, KeyframeSource,
-    Keyframes, LcsMode, ReconstructionError, Target, BONES, CENTRAL_BONE, KEYFRAMES_KIND,
-    KEYFRAMES_VERSION, MIN_FRAMES,
+    Keyframes, LcsMode, Method, ReconstructionError, RefineParams, Target, BONES, CENTRAL_BONE,
+    KEYFRAMES_KIND, KEYFRAMES_VERSION, MIN_FRAMES,
 };
+pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};

@@ -1,5 +1,6 @@
 //! Key-frame quality on the fixture clips (issue 5 item 6): reconstruction
-//! error against compression ratio, LCS against uniform sampling.
+//! error against compression ratio, the default method (refine, ours) and
+//! the book's LCS against uniform sampling.
 //!
 //! Every BVH fixture whose skeleton maps onto vbhas16 (all but the 4-joint
 //! `sinusoidal` chains), plus the first 1,000 frames of CMU 86_01.
@@ -8,7 +9,7 @@ use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion};
 use vbhas_motiondb::{
     extract_keyframes, reconstruct, reconstruction_error, uniform_keyframes, Interp,
-    KeyframeParams, LcsMode, ReconstructionError, Target,
+    KeyframeParams, LcsMode, Method, ReconstructionError, Target,
 };
 
 fn fixtures() -> PathBuf {
@@ -56,15 +57,32 @@ fn clips() -> Vec<(String, Motion)> {
     out
 }
 
-/// LCS key-frames at `ratio`, and the error of the motion rebuilt from them
-/// and from uniform samples of the same count.
-fn errors(m: &Motion, ratio: f64) -> (usize, ReconstructionError, ReconstructionError) {
-    let kf = extract_keyframes(m, None, Target::Ratio(ratio), &KeyframeParams::default()).unwrap();
+/// Strict LCS, as the book's method is run here.
+fn lcs_params() -> KeyframeParams {
+    KeyframeParams {
+        method: Method::Lcs,
+        ..Default::default()
+    }
+}
+
+/// Key-frames by `params` at `ratio`, and the error of the motion rebuilt
+/// from them and from uniform samples of the same count.
+fn errors_with(
+    m: &Motion,
+    ratio: f64,
+    params: &KeyframeParams,
+) -> (usize, ReconstructionError, ReconstructionError) {
+    let kf = extract_keyframes(m, None, Target::Ratio(ratio), params).unwrap();
     let lcs =
         reconstruction_error(m, &reconstruct(m, &kf.keyframes, Interp::Pchip).unwrap()).unwrap();
     let u = uniform_keyframes(m.frames(), kf.keyframes.len());
     let us = reconstruction_error(m, &reconstruct(m, &u, Interp::Pchip).unwrap()).unwrap();
     (kf.keyframes.len(), lcs, us)
+}
+
+/// LCS key-frames at `ratio` (see [`errors_with`]).
+fn errors(m: &Motion, ratio: f64) -> (usize, ReconstructionError, ReconstructionError) {
+    errors_with(m, ratio, &lcs_params())
 }
 
 /// Error falls monotonically as the ratio falls (40, 20, 10, 5), in both
@@ -94,25 +112,76 @@ fn lcs_error_falls_as_ratio_falls() {
     assert!(failed.is_empty(), "{}", failed.join("\n"));
 }
 
-/// Issue 5 item 6's threshold: LCS below uniform sampling at ratio 10. It
-/// does not hold on these clips — LCS on the eight bone angles loses to
-/// uniform sampling by about 2× (docs/keyframes.md) — so the test is kept,
-/// ignored, as the open acceptance check.
+/// Issue 5 item 6's threshold, for the default method: on every clip, at
+/// ratio 10, refine rebuilds the motion with a lower mean joint position
+/// error and a lower mean joint angle error than uniform sampling with the
+/// same number of key-frames and the same reconstruction (PCHIP).
 #[test]
-#[ignore = "fails: LCS on bone angles loses to uniform sampling on the CMU fixtures (docs/keyframes.md)"]
-fn lcs_beats_uniform_at_ratio_10() {
+fn refine_beats_uniform_at_ratio_10() {
     let mut lost = Vec::new();
     for (name, m) in clips() {
-        let (_, e, u) = errors(&m, 10.0);
+        let (n, e, u) = errors_with(&m, 10.0, &KeyframeParams::default());
+        eprintln!(
+            "{name:>20} ratio 10: {n:>4} key-frames, refine {:6.2} mm {:5.3}°, uniform {:6.2} mm {:5.3}°",
+            e.position_mm, e.angle_deg, u.position_mm, u.angle_deg
+        );
+        assert_eq!(n, (m.frames() as f64 / 10.0).round() as usize, "{name}");
         if !(e.position_mm < u.position_mm && e.angle_deg < u.angle_deg) {
-            lost.push(format!("{name}: LCS {e:?}, uniform {u:?}"));
+            lost.push(format!("{name}: refine {e:?}, uniform {u:?}"));
         }
     }
     assert!(lost.is_empty(), "{}", lost.join("\n"));
 }
 
+/// The default method's error falls monotonically as the ratio falls (40,
+/// 20, 10, 5), in both measures, on every clip.
+#[test]
+fn refine_error_falls_as_ratio_falls() {
+    let mut failed: Vec<String> = Vec::new();
+    for (name, m) in clips() {
+        let mut prev: Option<ReconstructionError> = None;
+        for ratio in [40.0, 20.0, 10.0, 5.0] {
+            let (_, e, _) = errors_with(&m, ratio, &KeyframeParams::default());
+            if let Some(p) = prev {
+                if !(e.position_mm < p.position_mm && e.angle_deg < p.angle_deg) {
+                    failed.push(format!("{name} ratio {ratio}: {e:?} not below {p:?}"));
+                }
+            }
+            prev = Some(e);
+        }
+    }
+    assert!(failed.is_empty(), "{}", failed.join("\n"));
+}
+
+/// The book's LCS against uniform sampling at ratio 10, printed, not
+/// asserted: LCS on the eight bone angles loses to uniform sampling on
+/// these clips (docs/keyframes.md), which is why refine is the default.
+#[test]
+fn lcs_against_uniform_at_ratio_10_printed() {
+    let mut lcs_wins = 0;
+    let clips = clips();
+    for (name, m) in &clips {
+        let (n, e, u) = errors(m, 10.0);
+        let win = e.position_mm < u.position_mm && e.angle_deg < u.angle_deg;
+        lcs_wins += usize::from(win);
+        eprintln!(
+            "{name:>20} ratio 10: {n:>4} key-frames, LCS {:6.2} mm {:5.3}°, uniform {:6.2} mm {:5.3}°{}",
+            e.position_mm,
+            e.angle_deg,
+            u.position_mm,
+            u.angle_deg,
+            if win { "" } else { "  (uniform better)" }
+        );
+    }
+    eprintln!(
+        "LCS below uniform in both measures on {lcs_wins} of {} clips",
+        clips.len()
+    );
+}
+
 /// Rebuilding from every frame changes nothing; book mode also hits its
-/// target count on a real clip, and key-frames keep the file's numbers.
+/// target count on a real clip, refine hits it exactly, and key-frames keep
+/// the file's numbers.
 #[test]
 fn reconstruction_is_exact_at_keyframes() {
     let (_, m) = clips()
@@ -123,15 +192,21 @@ fn reconstruction_is_exact_at_keyframes() {
     let e = reconstruction_error(&m, &reconstruct(&m, &all, Interp::Pchip).unwrap()).unwrap();
     assert!(e.position_mm < 1e-9 && e.angle_deg < 1e-6, "{e:?}");
     let params = KeyframeParams {
+        method: Method::Lcs,
         mode: LcsMode::Book,
         ..Default::default()
     };
     let kf = extract_keyframes(&m, None, Target::Count(14), &params).unwrap();
     assert!(kf.keyframes.len().abs_diff(14) <= 1);
-    for interp in [Interp::Pchip, Interp::Linear] {
-        let r = reconstruct(&m, &kf.keyframes, interp).unwrap();
-        for &k in &kf.keyframes {
-            assert_eq!(r.frame(k), m.frame(k));
+    let ours = extract_keyframes(&m, None, Target::Count(14), &KeyframeParams::default()).unwrap();
+    assert_eq!(ours.keyframes.len(), 14);
+    assert_eq!(ours.method, "refine");
+    for keys in [&kf.keyframes, &ours.keyframes] {
+        for interp in [Interp::Pchip, Interp::Linear] {
+            let r = reconstruct(&m, keys, interp).unwrap();
+            for &k in keys {
+                assert_eq!(r.frame(k), m.frame(k));
+            }
         }
     }
 }

@@ -1,26 +1,35 @@
-//! `vbhas keyframe`: key-frames of a motion by layered curve simplification
-//! (book §6.2, spec 06 §2).
+//! `vbhas keyframe`: key-frames of a motion, by refinement of uniform
+//! samples on the whole pose (ours, default) or by the book's layered curve
+//! simplification (book §6.2, spec 06 §2).
 
 use super::{usage, MotionInput};
 use crate::io::Output;
 use crate::msg;
 use std::path::PathBuf;
 use vbhas_motion::JointMap;
-use vbhas_motiondb::{extract_keyframes, AdaptiveParams, KeyframeParams, LcsMode, Target};
+use vbhas_motiondb::{extract_keyframes, AdaptiveParams, KeyframeParams, LcsMode, Method, Target};
 
-/// Extract key-frames by layered curve simplification of the eight bone
-/// angles (book §6.2).
+/// Extract key-frames.
+///
+/// --method refine (default, ours) starts from uniform sampling and moves
+/// each key-frame to where the reconstruction (PCHIP, as `vbhas interp`
+/// does it) of the whole pose is estimated best: it gives exactly the count
+/// asked for and rebuilds with less error than uniform sampling.
+/// --method lcs is the book's layered curve simplification of the eight
+/// bone angles (§6.2), --mode strict or book.
 ///
 /// The target is a key-frame count (--count), a compression ratio frames /
-/// key-frames (--ratio, default 10, the book's best trade-off) or a fixed δ
-/// (--delta). A count or ratio adapts δ as the book's Fig. 6.20 does; when no
-/// δ gives the count exactly, the closest count is kept and the document
-/// says `converged: false`. A count above the frame count is an error.
+/// key-frames (--ratio, default 10, the book's best trade-off) or, for lcs, a
+/// fixed δ (--delta). For lcs a count or ratio adapts δ as the book's Fig.
+/// 6.20 does; when no δ gives the count exactly, the closest count is kept
+/// and the document says `converged: false`. A count above the frame count
+/// is an error.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
     vbhas keyframe walk.bvh -o walk.keyframes.json\n  \
-    vbhas keyframe 86_01.amc --asf 86.asf --count 400 --mode book -o kf.json\n  \
-    vbhas keyframe walk.bvh --delta 0.2 | jq .keyframes\n  \
+    vbhas keyframe 86_01.amc --asf 86.asf --count 400 -o kf.json\n  \
+    vbhas keyframe 86_01.amc --asf 86.asf --method lcs --mode book --count 400 -o kf.json\n  \
+    vbhas keyframe walk.bvh --method lcs --delta 0.2 | jq .keyframes\n  \
     vbhas keyframe walk.bvh -o kf.json && vbhas interp walk.bvh kf.json -o rebuilt.bvh")]
 pub struct Args {
     #[command(flatten)]
@@ -34,11 +43,15 @@ pub struct Args {
     /// Compression ratio wanted, frames / key-frames (≥ 1).
     #[arg(long, value_name = "R", conflicts_with = "delta")]
     pub ratio: Option<f64>,
-    /// A fixed extraction parameter δ (≥ 0), no adaptation.
+    /// A fixed extraction parameter δ (≥ 0), no adaptation (lcs only).
     #[arg(long, value_name = "D")]
     pub delta: Option<f64>,
+    /// How to choose key-frames: refine (ours, default) or lcs (the
+    /// book's).
+    #[arg(long, value_enum, default_value = "refine")]
+    pub method: MethodArg,
     /// LCS reading: strict checks every frame of every interval; book runs
-    /// the book's pseudocode literally.
+    /// the book's pseudocode literally (lcs only).
     #[arg(long, value_enum, default_value = "strict")]
     pub mode: Mode,
     /// A joint_map document naming the source joint of each vbhas16 joint,
@@ -57,6 +70,16 @@ pub struct Args {
     /// Reversals of the search before it settles for the closest count.
     #[arg(long, value_name = "N", default_value_t = 100)]
     pub max_osc: usize,
+}
+
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Uniform samples moved to lower the estimated reconstruction error of
+    /// the whole pose (ours).
+    Refine,
+    /// The book's layered curve simplification of the eight bone angles.
+    Lcs,
 }
 
 /// `--mode`.
@@ -84,7 +107,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (_, _, Some(d)) => Target::Delta(d),
         _ => Target::Ratio(10.0),
     };
+    let method = match args.method {
+        MethodArg::Refine => Method::Refine,
+        MethodArg::Lcs => Method::Lcs,
+    };
+    if method == Method::Refine && args.delta.is_some() {
+        return Err(usage(
+            "--delta is the LCS parameter; use it with --method lcs, or give refine --count or --ratio",
+        ));
+    }
     let params = KeyframeParams {
+        method,
         mode: match args.mode {
             Mode::Strict => LcsMode::Strict,
             Mode::Book => LcsMode::Book,
@@ -96,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             max_osc: args.max_osc,
             ..AdaptiveParams::default()
         },
+        ..KeyframeParams::default()
     };
     let name = args.input.source().name();
     let motion = args.input.read()?;
@@ -113,13 +147,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             a.count
         ));
     }
+    let how = match kf.delta {
+        Some(d) => format!("lcs, δ {d:.4}"),
+        None => kf.method.clone(),
+    };
     msg::info(format_args!(
-        "{}: {} key-frames of {} frames (ratio {:.2}, δ {:.4})",
+        "{}: {} key-frames of {} frames (ratio {:.2}, {how})",
         name.display(),
         kf.keyframes.len(),
         kf.source.frames,
         kf.compression_ratio,
-        kf.delta
     ));
     output.write(kf.to_json()?.as_bytes())
 }
