@@ -201,7 +201,7 @@ fn short_and_constant_motions() {
     );
     let doc = Keyframes::from_json(&out.stdout).unwrap();
     assert_eq!(doc.keyframes, [0, 12, 25, 37, 49]);
-    assert!(doc.error.iter().all(|&e| e == 0.0));
+    assert!(doc.error.iter().all(|&e| e < 1e-9), "{:?}", doc.error);
     let out = vbhas()
         .arg("keyframe")
         .arg(&constant)

@@ -245,6 +245,9 @@ pub fn pose_curve(motion: &Motion, anchors: &[usize]) -> crate::Result<PoseCurve
     })
 }
 
+/// The least gain of the estimate (summed over frames) a move must bring.
+const MIN_GAIN: f64 = 1e-9;
+
 /// Rotations farther than this from frame 0 (radians) can land on another
 /// turn of the exponential map.
 const FAR: f64 = 2.5;
@@ -439,12 +442,16 @@ fn sum2(it: impl Iterator<Item = [f64; 2]>) -> [f64; 2] {
     it.fold([0.0; 2], |a, b| [a[0] + b[0], a[1] + b[1]])
 }
 
+/// A move of one key: its new frame, the old and new (position, angle)
+/// estimates of the intervals it touches, and the new slopes of the keys
+/// whose slopes change.
+type Move = (usize, [f64; 2], [f64; 2], Vec<f64>);
+
 /// The best frame for key `i` within `radius` (strictly between its
 /// neighbours): the one with the least summed estimate over the intervals
 /// it touches, among those that keep the reconstruction's turns. Returns
 /// `(frame, old cost, new cost, new slopes of keys lo..=hi)` when it beats
 /// the current frame.
-#[allow(clippy::type_complexity)]
 fn best_move(
     f: &PoseCurve,
     keys: &[usize],
@@ -453,7 +460,7 @@ fn best_move(
     i: usize,
     radius: usize,
     sc: &mut Scratch,
-) -> Option<(usize, [f64; 2], [f64; 2], Vec<f64>)> {
+) -> Option<Move> {
     let n = keys.len();
     let dims = f.dims();
     let (lo, hi) = touched(i, n);
@@ -463,7 +470,10 @@ fn best_move(
     let from = (keys[i - 1] + 1).max(here.saturating_sub(radius));
     let to = (keys[i + 1] - 1).min(here + radius);
     let mut best: Option<(usize, [f64; 2], Vec<f64>)> = None;
-    let mut best_sum = (current[0] + current[1]) * (1.0 - 1e-12);
+    // A move must win by more than rounding (a constant motion has nothing
+    // to gain).
+    let now = current[0] + current[1];
+    let mut best_sum = now - (now * 1e-12).max(MIN_GAIN);
     for p in from..=to {
         if p == here || !f.same_turns(keys[i - 1], p, keys[i + 1]) {
             continue;
@@ -546,7 +556,7 @@ pub fn refine(
             classes[c].push(i);
         }
         for (ci, class) in classes.iter().enumerate() {
-            let moves: Vec<(usize, Option<(usize, [f64; 2], [f64; 2], Vec<f64>)>)> = if ci == 5 {
+            let moves: Vec<(usize, Option<Move>)> = if ci == 5 {
                 Vec::new()
             } else {
                 class
@@ -564,7 +574,7 @@ pub fn refine(
                 Vec::new()
             };
             let mut apply = |i: usize,
-                             mv: (usize, [f64; 2], [f64; 2], Vec<f64>),
+                             mv: Move,
                              keys: &mut Vec<usize>,
                              slopes: &mut Vec<f64>,
                              cost: &mut Vec<[f64; 2]>,
@@ -585,8 +595,8 @@ pub fn refine(
                     p: 0,
                 };
                 let (ia, ib) = (lo.saturating_sub(1), hi.min(keys.len() - 2));
-                for a in ia..=ib {
-                    cost[a] = interval_cost(curve, k, a, slopes, keys.len(), sc);
+                for (a, c) in cost.iter_mut().enumerate().take(ib + 1).skip(ia) {
+                    *c = interval_cost(curve, k, a, slopes, keys.len(), sc);
                 }
                 total = [total[0] - old[0] + new[0], total[1] - old[1] + new[1]];
                 for d in dirty
@@ -620,8 +630,13 @@ pub fn refine(
         p: 0,
     };
     for a in 0..kn - 1 {
-        for f in keys[a] + 1..keys[a + 1] {
-            per_frame[f] = frame_cost(curve, k, a, f, &slopes, &mut sc);
+        for (f, e) in per_frame
+            .iter_mut()
+            .enumerate()
+            .take(keys[a + 1])
+            .skip(keys[a] + 1)
+        {
+            *e = frame_cost(curve, k, a, f, &slopes, &mut sc);
         }
     }
     (keys, per_frame)
