@@ -532,7 +532,7 @@ pub struct RefineParams {
 impl Default for RefineParams {
     fn default() -> Self {
         RefineParams {
-            passes: 3,
+            passes: 2,
             radius: 2,
         }
     }
