@@ -7,7 +7,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::path::Path;
 use std::time::Duration;
 use vbhas_motion::{read_asf_amc, AsfReadOptions};
-use vbhas_motiondb::{p45, segment, Method, SegmentParams};
+use vbhas_motiondb::{p45, segment, SegmentMethod, SegmentParams};
 
 fn bench(c: &mut Criterion) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/cmu86");
@@ -23,11 +23,11 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10).measurement_time(Duration::from_secs(5));
     g.bench_function("p45 features", |b| b.iter(|| p45(&motion, None).unwrap()));
     for method in [
-        Method::Iso,
-        Method::Coarse,
-        Method::Pca,
-        Method::Ppca,
-        Method::Gmm,
+        SegmentMethod::Iso,
+        SegmentMethod::Coarse,
+        SegmentMethod::Pca,
+        SegmentMethod::Ppca,
+        SegmentMethod::Gmm,
     ] {
         g.bench_function(format!("segment {}", method.name()), |b| {
             b.iter(|| segment(&features, method, &params).unwrap())

@@ -7,7 +7,7 @@
 //!
 //! # Entry points
 //! - [`p45`]: the 45-D per-frame features of §6.1 ([`Features`]).
-//! - [`segment`]: cuts of a motion's features by a [`Method`] with
+//! - [`segment`]: cuts of a motion's features by a [`SegmentMethod`] with
 //!   [`SegmentParams`], as a [`Segmentation`], which is also the `segments`
 //!   JSON document ([`Segmentation::to_json`], [`Segmentation::from_json`]).
 //! - [`extract_keyframes`]: a motion's key-frames by LCS on its eight bone
@@ -35,6 +35,7 @@ pub mod features;
 mod isomap;
 mod keyframe;
 mod linalg;
+mod refine;
 pub mod segment;
 
 pub use error::{MotionDbError, Result};
@@ -42,11 +43,12 @@ pub use features::{p45, Features, P45_DIM};
 pub use keyframe::{
     adaptive_delta, bone_angles, candidates, check_keyframes, extract_keyframes, frame_errors, lcs,
     line_distance, rate_down, rate_up, reconstruct, reconstruction_error, uniform_keyframes,
-    Adaptive, AdaptiveParams, AdaptiveStep, BoneAngles, Interp, KeyframeParams, KeyframeSource,
-    Keyframes, LcsMode, ReconstructionError, Target, BONES, CENTRAL_BONE, KEYFRAMES_KIND,
-    KEYFRAMES_VERSION, MIN_FRAMES,
+    Adaptive, AdaptiveParams, AdaptiveStep, BoneAngles, Interp, KeyframeMethod, KeyframeParams,
+    KeyframeSource, Keyframes, LcsMode, ReconstructionError, RefineParams, Target, BONES,
+    CENTRAL_BONE, KEYFRAMES_KIND, KEYFRAMES_VERSION, MIN_FRAMES,
 };
+pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};
 pub use segment::{
-    segment, CoarseCurve, Cut, Method, SegmentParams, SegmentRange, Segmentation, SEGMENTS_KIND,
-    SEGMENTS_VERSION,
+    segment, CoarseCurve, Cut, SegmentMethod, SegmentParams, SegmentRange, Segmentation,
+    SEGMENTS_KIND, SEGMENTS_VERSION,
 };

@@ -3,14 +3,14 @@
 //!
 //! # Book
 //! - §6.1.2.2: coarse segmentation on the distance curve of the current
-//!   action's first frame ([`Method::Coarse`]; spec 06 §1.3 with the fixes of
+//!   action's first frame ([`SegmentMethod::Coarse`]; spec 06 §1.3 with the fixes of
 //!   §1.8: `larger`/`smaller` the right way round, loops that end, windows
 //!   clamped to the motion, 0-based offsets).
 //! - §6.1.2.3: accurate segmentation, ISOMAP + k-means on the frames of the
-//!   two actions around each coarse cut ([`Method::Iso`], the default; spec 06
+//!   two actions around each coarse cut ([`SegmentMethod::Iso`], the default; spec 06
 //!   §1.4).
 //! - §6.1.3, ref. [10]: Barbič et al.'s PCA, PPCA and GMM baselines
-//!   ([`Method::Pca`], [`Method::Ppca`], [`Method::Gmm`]; spec 06 §1.5).
+//!   ([`SegmentMethod::Pca`], [`SegmentMethod::Ppca`], [`SegmentMethod::Gmm`]; spec 06 §1.5).
 //!
 //! Parameters are in seconds and become frames as `round(seconds × fps)`
 //! (spec 06 §0.1). In [`SegmentParams`], [B] marks the book's value (given
@@ -34,7 +34,7 @@ pub const SEGMENTS_VERSION: u32 = 1;
 /// A segmentation method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
-pub enum Method {
+pub enum SegmentMethod {
     /// The book's method: coarse cuts refined by ISOMAP + k-means (default).
     Iso,
     /// The book's coarse segmentation alone (an ablation).
@@ -47,15 +47,15 @@ pub enum Method {
     Gmm,
 }
 
-impl Method {
+impl SegmentMethod {
     /// The name used on the command line and in documents.
     pub fn name(self) -> &'static str {
         match self {
-            Method::Iso => "iso",
-            Method::Coarse => "coarse",
-            Method::Pca => "pca",
-            Method::Ppca => "ppca",
-            Method::Gmm => "gmm",
+            SegmentMethod::Iso => "iso",
+            SegmentMethod::Coarse => "coarse",
+            SegmentMethod::Pca => "pca",
+            SegmentMethod::Ppca => "ppca",
+            SegmentMethod::Gmm => "gmm",
         }
     }
 }
@@ -310,7 +310,7 @@ pub struct SegmentRange {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Segmentation {
     /// The method that made it.
-    pub method: Method,
+    pub method: SegmentMethod,
     /// Frames per second of the motion.
     pub fps: f64,
     /// Frames in the motion.
@@ -328,7 +328,7 @@ pub struct Segmentation {
 
 impl Segmentation {
     fn new(
-        method: Method,
+        method: SegmentMethod,
         f: &Features,
         params: &SegmentParams,
         coarse_cuts: Vec<usize>,
@@ -405,7 +405,11 @@ impl Segmentation {
 /// [`MotionDbError::TooShort`] when the motion is shorter than the method's
 /// first window (for iso and coarse: `ep_s`), [`MotionDbError::Invalid`] for
 /// bad parameters.
-pub fn segment(f: &Features, method: Method, params: &SegmentParams) -> Result<Segmentation> {
+pub fn segment(
+    f: &Features,
+    method: SegmentMethod,
+    params: &SegmentParams,
+) -> Result<Segmentation> {
     params.check()?;
     let fps = f.fps;
     let n = f.frames();
@@ -422,11 +426,11 @@ pub fn segment(f: &Features, method: Method, params: &SegmentParams) -> Result<S
     };
     let min_seg = SegmentParams::frames(params.min_seg_s, fps);
     match method {
-        Method::Iso | Method::Coarse => {
+        SegmentMethod::Iso | SegmentMethod::Coarse => {
             needed("ep_s of coarse segmentation", params.ep_s)?;
             let coarse = coarse_cuts(f, params);
             let coarse_frames: Vec<usize> = coarse.iter().map(|c| c.frame).collect();
-            let cuts = if method == Method::Iso {
+            let cuts = if method == SegmentMethod::Iso {
                 refine_all(f, params, &coarse_frames)
             } else {
                 coarse
@@ -434,7 +438,7 @@ pub fn segment(f: &Features, method: Method, params: &SegmentParams) -> Result<S
             let cuts = merge_cuts(cuts, min_seg);
             Ok(Segmentation::new(method, f, params, coarse_frames, cuts))
         }
-        Method::Pca => {
+        SegmentMethod::Pca => {
             needed(
                 "pca_window_s + pca_lag_s of PCA",
                 params.pca_window_s + params.pca_lag_s,
@@ -442,12 +446,12 @@ pub fn segment(f: &Features, method: Method, params: &SegmentParams) -> Result<S
             let cuts = merge_cuts(baselines::pca(f, params), min_seg);
             Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
         }
-        Method::Ppca => {
+        SegmentMethod::Ppca => {
             needed("2 × ppca_window_s of PPCA", 2.0 * params.ppca_window_s)?;
             let cuts = merge_cuts(baselines::ppca(f, params), min_seg);
             Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
         }
-        Method::Gmm => {
+        SegmentMethod::Gmm => {
             needed("min_seg_s of GMM", params.min_seg_s)?;
             let cuts = merge_cuts(baselines::gmm(f, params), min_seg);
             Ok(Segmentation::new(method, f, params, Vec::new(), cuts))
@@ -863,7 +867,7 @@ mod tests {
     #[test]
     fn coarse_and_iso_find_a_posture_switch() {
         let f = two_actions(720, 1440, 0.4, 0.8);
-        for m in [Method::Coarse, Method::Iso] {
+        for m in [SegmentMethod::Coarse, SegmentMethod::Iso] {
             let s = segment(&f, m, &SegmentParams::default()).unwrap();
             let cuts = s.cut_frames();
             assert_eq!(cuts.len(), 1, "{m:?}: {cuts:?}");
@@ -874,7 +878,7 @@ mod tests {
     #[test]
     fn smaller_branch_finds_a_quieter_action() {
         let f = two_actions(720, 1440, 0.12, 0.0);
-        let s = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let s = segment(&f, SegmentMethod::Iso, &SegmentParams::default()).unwrap();
         let cuts = s.cut_frames();
         assert_eq!(cuts.len(), 1, "{cuts:?}");
         assert!(cuts[0].abs_diff(720) <= 60, "{cuts:?}");
@@ -884,11 +888,11 @@ mod tests {
     fn constant_motion_has_no_cut() {
         let f = Features::new(120.0, 45, vec![0.3; 45 * 1000]).unwrap();
         for m in [
-            Method::Iso,
-            Method::Coarse,
-            Method::Pca,
-            Method::Ppca,
-            Method::Gmm,
+            SegmentMethod::Iso,
+            SegmentMethod::Coarse,
+            SegmentMethod::Pca,
+            SegmentMethod::Ppca,
+            SegmentMethod::Gmm,
         ] {
             let s = segment(&f, m, &SegmentParams::default()).unwrap();
             assert!(s.cuts.is_empty(), "{m:?}: {:?}", s.cut_frames());
@@ -905,7 +909,7 @@ mod tests {
     #[test]
     fn short_motion_is_an_error() {
         let f = Features::new(120.0, 45, vec![0.0; 45 * 100]).unwrap();
-        let e = segment(&f, Method::Iso, &SegmentParams::default()).unwrap_err();
+        let e = segment(&f, SegmentMethod::Iso, &SegmentParams::default()).unwrap_err();
         assert!(
             matches!(
                 e,
@@ -958,8 +962,8 @@ mod tests {
     #[test]
     fn document_round_trips_and_is_deterministic() {
         let f = two_actions(720, 1440, 0.4, 0.8);
-        let a = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
-        let b = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let a = segment(&f, SegmentMethod::Iso, &SegmentParams::default()).unwrap();
+        let b = segment(&f, SegmentMethod::Iso, &SegmentParams::default()).unwrap();
         let text = a.to_json().unwrap();
         assert_eq!(text, b.to_json().unwrap());
         assert!(text.starts_with("{\n  \"vbhas\": \"segments\",\n  \"version\": 1"));

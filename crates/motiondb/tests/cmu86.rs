@@ -29,7 +29,7 @@
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, AsfReadOptions};
-use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
+use vbhas_motiondb::{p45, segment, Features, SegmentMethod, SegmentParams};
 
 fn fixture(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -101,11 +101,11 @@ fn features(trial: &str) -> (Features, usize) {
 fn cmu86_all_methods() {
     let trials = ["01", "09"];
     let methods = [
-        Method::Iso,
-        Method::Coarse,
-        Method::Pca,
-        Method::Ppca,
-        Method::Gmm,
+        SegmentMethod::Iso,
+        SegmentMethod::Coarse,
+        SegmentMethod::Pca,
+        SegmentMethod::Ppca,
+        SegmentMethod::Gmm,
     ];
     let mut totals = vec![(0usize, 0usize, 0usize); methods.len()];
     for trial in trials {

@@ -21,7 +21,7 @@
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, AsfReadOptions, Motion};
-use vbhas_motiondb::{p45, segment, Features, Method, SegmentParams};
+use vbhas_motiondb::{p45, segment, Features, SegmentMethod, SegmentParams};
 
 fn fixture(rel: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -78,7 +78,7 @@ fn concatenations_are_cut_at_their_joins() {
             data.extend_from_slice(&clips[p].data);
         }
         let f = Features::new(120.0, 45, data).unwrap();
-        let s = segment(&f, Method::Iso, &SegmentParams::default()).unwrap();
+        let s = segment(&f, SegmentMethod::Iso, &SegmentParams::default()).unwrap();
         let cuts = s.cut_frames();
         let mut used = vec![false; cuts.len()];
         let mut errors = Vec::new();

@@ -7,7 +7,7 @@ use crate::msg;
 use anyhow::Context;
 use std::path::PathBuf;
 use vbhas_motion::{bvh_bytes, JointMap, MotionError};
-use vbhas_motiondb::{p45, segment, Method, SegmentParams, Segmentation};
+use vbhas_motiondb::{p45, segment, SegmentMethod, SegmentParams, Segmentation};
 
 /// Segment a motion into primitive actions; writes a segments document.
 ///
@@ -55,14 +55,14 @@ pub enum MethodArg {
     Gmm,
 }
 
-impl From<MethodArg> for Method {
-    fn from(m: MethodArg) -> Method {
+impl From<MethodArg> for SegmentMethod {
+    fn from(m: MethodArg) -> SegmentMethod {
         match m {
-            MethodArg::Iso => Method::Iso,
-            MethodArg::Coarse => Method::Coarse,
-            MethodArg::Pca => Method::Pca,
-            MethodArg::Ppca => Method::Ppca,
-            MethodArg::Gmm => Method::Gmm,
+            MethodArg::Iso => SegmentMethod::Iso,
+            MethodArg::Coarse => SegmentMethod::Coarse,
+            MethodArg::Pca => SegmentMethod::Pca,
+            MethodArg::Ppca => SegmentMethod::Ppca,
+            MethodArg::Gmm => SegmentMethod::Gmm,
         }
     }
 }
