@@ -196,6 +196,15 @@ impl MotionSource<'_> {
     }
 }
 
+/// Reads a secondary input file (a document, a point list), naming it in the
+/// error as every reader does.
+pub fn read_file(path: &Path) -> Result<Vec<u8>, MotionError> {
+    std::fs::read(path).map_err(|error| MotionError::Io {
+        path: path.to_path_buf(),
+        error,
+    })
+}
+
 /// Whether `path` ends in `.ext`, in any case.
 pub fn has_extension(path: &Path, ext: &str) -> bool {
     path.extension()

@@ -122,10 +122,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn read_points_file(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
-    let bytes = std::fs::read(path).map_err(|error| CalibError::Io {
-        path: path.to_path_buf(),
-        error,
-    })?;
+    let bytes = crate::io::read_file(path)?;
     let text = String::from_utf8(bytes)
         .map_err(|_| CalibError::invalid("not UTF-8 text").in_file(path))?;
     Ok(parse_points(&text).map_err(|e| e.in_file(path))?)
@@ -135,10 +132,7 @@ fn plane(args: PlaneArgs) -> anyhow::Result<()> {
     let output = Output::from_arg(args.output.as_deref());
     let (model, views, names): (_, _, Vec<String>) = match (&args.points, &args.model) {
         (Some(path), None) => {
-            let bytes = std::fs::read(path).map_err(|error| CalibError::Io {
-                path: path.clone(),
-                error,
-            })?;
+            let bytes = crate::io::read_file(path)?;
             let doc = PlanarViews::from_json(&bytes).map_err(|e| e.in_file(path))?;
             let names = (0..doc.views.len()).map(|i| format!("view {i}")).collect();
             (doc.model, doc.views, names)

@@ -48,7 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let name = args.input.source().name();
     let motion = args.input.read()?;
     let kpath = args.keyframes.display().to_string();
-    let text = std::fs::read(&args.keyframes).map_err(|e| anyhow::anyhow!("{kpath}: {e}"))?;
+    let text = crate::io::read_file(&args.keyframes)?;
     let kf = Keyframes::from_json(&text).map_err(|e| anyhow::anyhow!("{kpath}: {e}"))?;
     kf.check_motion(motion.frames())
         .map_err(|e| anyhow::anyhow!("{kpath} does not fit {}: {e}", name.display()))?;

@@ -6,7 +6,7 @@ use crate::io::{write_atomic, Output};
 use crate::msg;
 use anyhow::Context;
 use std::path::PathBuf;
-use vbhas_motion::{bvh_bytes, JointMap, MotionError};
+use vbhas_motion::{bvh_bytes, JointMap};
 use vbhas_motiondb::{p45, segment, SegmentMethod, SegmentParams, Segmentation};
 
 /// Segment a motion into primitive actions; writes a segments document.
@@ -125,10 +125,7 @@ pub fn run_cut(args: CutArgs) -> anyhow::Result<()> {
             .context("cannot read the segments document from stdin")?;
         b
     } else {
-        std::fs::read(&args.segments).map_err(|error| MotionError::Io {
-            path: args.segments.clone(),
-            error,
-        })?
+        crate::io::read_file(&args.segments)?
     };
     let seg_name = args.segments.display().to_string();
     let s = Segmentation::from_json(&text).with_context(|| seg_name.clone())?;
