@@ -8,7 +8,8 @@
 //!   [`Distortion::undistort`] inverts the lens.
 //! - [`TsaiCamera`]: Tsai's κ1 model on a [`TsaiSensor`], with conversion to
 //!   and from the Brown–Conrady [`Camera`].
-//! - [`CameraDocument`]: the `camera` JSON document (DESIGN §4);
+//! - [`CameraDocument`], [`RigDocument`]: the `camera` and `rig` JSON
+//!   documents (DESIGN §4; defined in `vbhas_motion::camera`);
 //!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
@@ -36,23 +37,21 @@
 //! ```
 #![deny(missing_docs)]
 
-mod camera;
-mod distortion;
 mod document;
 mod error;
 pub mod lm;
 mod tsai;
 mod zhang;
 
-pub use camera::{
-    d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
-    Camera, Intrinsics, Pose, Projection,
-};
-pub use distortion::{Distorted, Distortion};
-pub use document::{
-    CameraDocument, PlanarViews, ViewReport, CAMERA_KIND, CAMERA_VERSION, PLANAR_VIEWS_KIND,
-    PLANAR_VIEWS_VERSION,
-};
+// The camera model and its documents live in `vbhas_motion::camera`, shared
+// with the renderer and reconstruction (DESIGN §4); calibration re-exports
+// them so its users need one import.
+pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
 pub use tsai::{TsaiCamera, TsaiSensor};
+pub use vbhas_motion::camera::{
+    d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
+    Camera, CameraDocument, Distorted, Distortion, Intrinsics, NamedCamera, Pose, Projection,
+    RigDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION, RIG_KIND, RIG_VERSION,
+};
 pub use zhang::{calibrate_plane, homography, parse_points, ZhangOptions, ZhangResult};

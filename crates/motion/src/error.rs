@@ -50,6 +50,14 @@ pub enum MotionError {
         /// The target joints that have no source joint.
         missing: Vec<String>,
     },
+    /// An iterative method failed to converge or produced non-finite numbers.
+    #[error("{method} did not converge: {message}")]
+    Diverged {
+        /// The method.
+        method: &'static str,
+        /// What happened.
+        message: String,
+    },
     /// Reading or writing a file failed.
     // The field is not called `source`: thiserror would make it the error's
     // source too, and anyhow's `{:#}` would print the reason twice.

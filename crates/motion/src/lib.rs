@@ -22,6 +22,10 @@
 //! - [`continuous_expmaps`]: rotation tracks as continuous exponential maps.
 //! - [`Points3d`]: the `points3d` document (world positions per frame), from
 //!   a motion ([`Points3d::from_motion`]), to and from JSON, to CSV.
+//! - [`camera`]: the pinhole camera with Brown–Conrady distortion, its
+//!   projection with Jacobians, and the `camera` and `rig` documents.
+//! - [`Track2d`]: the `track2d` document (joint pixels per frame and
+//!   camera, with reliability and state).
 //! - [`read_document`] / [`write_document`]: the `{"vbhas": kind, "version"}`
 //!   envelope every JSON document shares (DESIGN §4).
 //!
@@ -44,6 +48,7 @@
 
 mod asf;
 mod bvh;
+pub mod camera;
 mod document;
 mod error;
 mod fk;
@@ -53,6 +58,7 @@ mod number;
 mod points3d;
 mod rotation;
 mod skeleton;
+mod track2d;
 mod unit;
 mod vbhas16;
 
@@ -73,5 +79,6 @@ pub use rotation::{
     quat_from_expmap, Axis,
 };
 pub use skeleton::{Channel, Joint, Skeleton};
+pub use track2d::{CameraTrack, JointState, Track2d, Track2dFrame, TRACK2D_KIND, TRACK2D_VERSION};
 pub use unit::Unit;
 pub use vbhas16::{retarget_vbhas16, vbhas16_skeleton, JointMap, VBHAS16_JOINTS, VBHAS16_PARENTS};

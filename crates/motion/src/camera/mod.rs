@@ -8,7 +8,15 @@
 //! ([`Distortion`]) to `(x_d, y_d)`, and to pixels by
 //! `u = fx·x_d + skew·y_d + cx`, `v = fy·y_d + cy`.
 
-use crate::{CalibError, Distortion, Result};
+mod distortion;
+mod document;
+mod rig;
+
+pub use distortion::{Distorted, Distortion};
+pub use document::{CameraDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION};
+pub use rig::{NamedCamera, RigDocument, RIG_KIND, RIG_VERSION};
+
+use crate::{MotionError, Result};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Pinhole intrinsics in pixels: `K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`.
@@ -37,21 +45,21 @@ impl Intrinsics {
     /// Intrinsics from an upper-triangular `K` with `K[2][2] = 1`.
     ///
     /// # Errors
-    /// [`CalibError::Invalid`] when `K` is not of that form, a focal length is
+    /// [`MotionError::Invalid`] when `K` is not of that form, a focal length is
     /// not positive, or an entry is not finite.
     pub fn from_k(k: &Matrix3<f64>) -> Result<Intrinsics> {
         if k.iter().any(|v| !v.is_finite()) {
-            return Err(CalibError::invalid(
+            return Err(MotionError::invalid(
                 "camera matrix K has a non-finite entry",
             ));
         }
         if k[(1, 0)] != 0.0 || k[(2, 0)] != 0.0 || k[(2, 1)] != 0.0 || k[(2, 2)] != 1.0 {
-            return Err(CalibError::invalid(
+            return Err(MotionError::invalid(
                 "camera matrix K must be [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]",
             ));
         }
         if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
-            return Err(CalibError::invalid(format!(
+            return Err(MotionError::invalid(format!(
                 "camera matrix K: focal lengths must be positive, found fx {} fy {}",
                 k[(0, 0)],
                 k[(1, 1)]

@@ -13,7 +13,7 @@
 //! [`Distortion::undistort`] inverts it by Newton's method with a
 //! convergence check.
 
-use crate::{CalibError, Result};
+use crate::{MotionError, Result};
 use serde::{Deserialize, Serialize};
 
 /// Brown–Conrady coefficients, in OpenCV's order `(k1, k2, p1, p2, k3)`.
@@ -114,14 +114,14 @@ impl Distortion {
     /// `(xd, yd)`, by Newton's method from `(xd, yd)`.
     ///
     /// # Errors
-    /// [`CalibError::Diverged`] when 50 iterations do not bring the
+    /// [`MotionError::Diverged`] when 50 iterations do not bring the
     /// residual below 1e-14 (relative to `1 + |(xd, yd)|`), or the root
     /// found lies beyond the fold of the radial profile (where the
     /// distorted radius stops growing): both happen outside the region
     /// where the model is invertible.
     pub fn undistort(&self, xd: f64, yd: f64) -> Result<[f64; 2]> {
         if !(xd.is_finite() && yd.is_finite()) {
-            return Err(CalibError::invalid("cannot undistort a non-finite point"));
+            return Err(MotionError::invalid("cannot undistort a non-finite point"));
         }
         if self.is_none() {
             return Ok([xd, yd]);
@@ -150,7 +150,7 @@ impl Distortion {
                 break;
             }
         }
-        Err(CalibError::Diverged {
+        Err(MotionError::Diverged {
             method: "undistortion",
             message: format!(
                 "no ideal point distorts to ({xd}, {yd}) within 50 Newton steps; \
@@ -190,7 +190,7 @@ mod tests {
         };
         assert!(matches!(
             lens.undistort(5.0, 5.0),
-            Err(CalibError::Diverged { .. })
+            Err(MotionError::Diverged { .. })
         ));
     }
 
