@@ -139,7 +139,7 @@ impl CameraDocument {
 
     /// The document as JSON, header first.
     pub fn to_json(&self) -> Result<String> {
-        Ok(crate::write_document(self, CAMERA_KIND, CAMERA_VERSION)?)
+        crate::write_document(self, CAMERA_KIND, CAMERA_VERSION)
     }
 
     /// Parses and checks a `camera` document.
