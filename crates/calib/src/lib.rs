@@ -13,6 +13,9 @@
 //!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
+//! - [`calibrate_tsai`]: Tsai's linear method and nonlinear refinement of
+//!   the κ1 model, coplanar or not, from one view of a target
+//!   ([`parse_tsai_points`] reads its `X,Y,Z,u,v` CSV).
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //!
 //! # Conventions
@@ -41,6 +44,7 @@ mod document;
 mod error;
 pub mod lm;
 mod tsai;
+mod tsai_calibration;
 mod zhang;
 
 // The camera model and its documents live in `vbhas_motion::camera`, shared
@@ -49,6 +53,10 @@ mod zhang;
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
 pub use tsai::{TsaiCamera, TsaiSensor};
+pub use tsai_calibration::{
+    calibrate_tsai, parse_tsai_points, tsai_errors, Planarity, TsaiErrors, TsaiObjective,
+    TsaiOptions, TsaiResult, TsaiStage,
+};
 pub use vbhas_motion::camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
     Camera, CameraDocument, Distorted, Distortion, Intrinsics, NamedCamera, Pose, Projection,

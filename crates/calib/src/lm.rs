@@ -138,6 +138,39 @@ where
     ))
 }
 
+/// The Jacobian of `f` at `p` by central differences, `steps[i]` being the
+/// half-step of parameter `i`; `f(p, out)` fills the `m` residuals and
+/// returns false where the model is not defined. For models whose analytic
+/// derivatives would cost more code than they save (Tsai's staged
+/// refinement, the stereo rig); error O(h²).
+pub fn central_jacobian<F>(
+    p: &DVector<f64>,
+    steps: &[f64],
+    m: usize,
+    mut f: F,
+) -> Option<DMatrix<f64>>
+where
+    F: FnMut(&DVector<f64>, &mut [f64]) -> bool,
+{
+    let mut j = DMatrix::zeros(m, p.len());
+    let (mut plus, mut minus) = (vec![0.0; m], vec![0.0; m]);
+    let mut q = p.clone();
+    for (i, &h) in steps.iter().enumerate().take(p.len()) {
+        q[i] = p[i] + h;
+        let ok = f(&q, &mut plus);
+        q[i] = p[i] - h;
+        let ok = ok && f(&q, &mut minus);
+        q[i] = p[i];
+        if !ok {
+            return None;
+        }
+        for r in 0..m {
+            j[(r, i)] = (plus[r] - minus[r]) / (2.0 * h);
+        }
+    }
+    Some(j)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -126,6 +126,14 @@ impl TsaiCamera {
         ]))
     }
 
+    /// Tsai's rotation angles `[R_x, R_y, R_z]`, radians, with
+    /// `R = R_z·R_y·R_x` (spec 03-04 §0.1, E4.31).
+    pub fn rpy(&self) -> [f64; 3] {
+        let r = nalgebra::Rotation3::from_matrix_unchecked(self.pose.rotation());
+        let (x, y, z) = r.euler_angles();
+        [x, y, z]
+    }
+
     /// The Brown–Conrady intrinsics `fx = f·s_x/d′_x`, `fy = f/d_y`.
     pub fn intrinsics(&self) -> Intrinsics {
         Intrinsics {
