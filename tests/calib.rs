@@ -181,3 +181,109 @@ fn calib_plane_refuses_bad_input() {
     fails_with(&mut plane_cmd(&same, &out), "degenerate input");
     assert!(!out.exists(), "a failed run leaves no file");
 }
+
+fn tsai_cmd(side: &str, out: &Path) -> assert_cmd::Command {
+    let mut cmd = vbhas();
+    cmd.args(["calib", "tsai", "--points"])
+        .arg(fixture(&format!("calib/tsai-bailus/{side}.csv")))
+        .args([
+            "--size",
+            "3000x3000",
+            "--pixel-mm",
+            "0.001096,0.001096",
+            "-o",
+        ])
+        .arg(out);
+    cmd
+}
+
+#[test]
+fn calib_tsai_on_the_bailus_target_beats_the_peer() {
+    let dir = scratch();
+    let mut centres = Vec::new();
+    for (side, peer_px) in [("left", 2.51), ("right", 3.58)] {
+        let out = dir.path().join(format!("{side}.json"));
+        let run = tsai_cmd(side, &out)
+            .args(["--flip-z", "--json"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{stderr}");
+        assert!(stderr.contains("26 points, non-coplanar"), "{stderr}");
+        let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+        let mean = report["mean_px"].as_f64().unwrap();
+        assert!(mean <= peer_px, "{side}: mean {mean} px > peer {peer_px}");
+        assert!(report["rms_px"].as_f64().unwrap() < 2.0, "{report}");
+        let stages: Vec<&str> = report["stages"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["name"].as_str().unwrap())
+            .collect();
+        assert_eq!(stages, ["linear", "ftz", "nic", "full"]);
+        let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+        assert_eq!(doc.image_size, Some([3000, 3000]));
+        let cam = doc.camera().unwrap();
+        centres.push(-(cam.pose.rotation().transpose() * cam.pose.t));
+    }
+    // Camera centres in metres: a baseline of a few centimetres.
+    let baseline_mm = (centres[0] - centres[1]).norm() * 1000.0;
+    assert!(baseline_mm > 20.0 && baseline_mm < 30.0, "{baseline_mm} mm");
+}
+
+#[test]
+fn calib_tsai_refuses_bad_input() {
+    let dir = scratch();
+    let out = dir.path().join("camera.json");
+    // The target as given is left-handed: refused, not a wild camera.
+    fails_with(&mut tsai_cmd("left", &out), "left-handed");
+    // No sensor is bad usage.
+    let run = vbhas()
+        .args(["calib", "tsai", "--size", "640x480", "--points"])
+        .arg(fixture("calib/tsai-bailus/left.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    // The peer's header-less file: named, with line and column.
+    let mut cmd = vbhas();
+    cmd.args([
+        "calib", "tsai", "--sensor", "star-i", "--size", "576x576", "--points",
+    ])
+    .arg(fixture("calib/tsai-bailus/points.csv"))
+    .arg("-o")
+    .arg(&out);
+    fails_with(
+        &mut cmd,
+        "points.csv: line 1, column 1: expected the header X,Y,Z,u,v",
+    );
+    // Too few points.
+    let few = dir.path().join("few.csv");
+    let text = std::fs::read_to_string(fixture("calib/tsai-bailus/left.csv")).unwrap();
+    // Three points of each plane, so the auto-detection sees a 3D target.
+    let lines: Vec<&str> = text.lines().collect();
+    let picked: Vec<&str> = [0, 1, 2, 3, 24, 25, 26].iter().map(|&i| lines[i]).collect();
+    std::fs::write(&few, picked.join("\n")).unwrap();
+    let mut cmd = vbhas();
+    cmd.args([
+        "calib", "tsai", "--sensor", "star-i", "--size", "576x576", "--points",
+    ])
+    .arg(&few)
+    .arg("-o")
+    .arg(&out);
+    fails_with(&mut cmd, "needs at least 7 points, found 6");
+    // A NaN.
+    let nan = dir.path().join("nan.csv");
+    std::fs::write(&nan, text.replacen("655", "NaN", 1)).unwrap();
+    let mut cmd = vbhas();
+    cmd.args([
+        "calib", "tsai", "--sensor", "star-i", "--size", "576x576", "--points",
+    ])
+    .arg(&nan)
+    .arg("-o")
+    .arg(&out);
+    fails_with(
+        &mut cmd,
+        "nan.csv: line 2, column 10: expected a finite number, found 'NaN'",
+    );
+    assert!(!out.exists(), "a failed run leaves no file");
+}

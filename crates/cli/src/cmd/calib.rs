@@ -2,7 +2,8 @@
 //!
 //! `vbhas calib plane` runs Zhang's planar calibration on point
 //! correspondences (Zhang's text files or a `planar_views` document) and
-//! writes a `camera` document.
+//! writes a `camera` document. `vbhas calib tsai` runs Tsai's calibration
+//! (book 4.3) on one view of a target given as an `X,Y,Z,u,v` CSV.
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -12,8 +13,8 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use vbhas_calib::{
-    calibrate_plane, parse_points, CalibError, CameraDocument, PlanarViews, ViewReport,
-    ZhangOptions, ZhangResult,
+    calibrate_plane, parse_points, CalibError, CameraDocument, PlanarViews, TsaiOptions,
+    ViewReport, ZhangOptions, ZhangResult,
 };
 use vbhas_motion::Unit;
 
@@ -28,6 +29,7 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 pub enum Command {
     Plane(PlaneArgs),
+    Tsai(TsaiArgs),
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -118,6 +120,7 @@ struct Report {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Plane(a) => plane(a),
+        Command::Tsai(a) => tsai(a),
     }
 }
 
@@ -264,4 +267,274 @@ fn eprint_summary(r: &ZhangResult, names: &[String]) {
         let _ = writeln!(s, "    {name}: {rms:.4} px");
     }
     let _ = std::io::stderr().write_all(s.as_bytes());
+}
+
+/// Tsai's calibration (book 4.3.1–4.3.2): f, κ1, principal point, scale
+/// factor s_x and pose from one view of a 3D or planar target.
+///
+/// The points come as a CSV with the header X,Y,Z,u,v (target coordinates
+/// in --unit, pixels). The sensor is --sensor star-i or --pixel-mm DX,DY
+/// (one sensor cell per pixel). The linear method starts from the image
+/// centre; Levenberg–Marquardt then refines f, T_z, κ1, then all but the
+/// principal point, then all parameters. A target on one plane is
+/// detected (or forced with --coplanar) and calibrated with s_x = 1.
+/// Writes a camera document (K and pose; Tsai's κ1 converted to the
+/// nearest k1, k2, k3) and a summary on stderr.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib tsai --points left.csv --size 3000x3000 --pixel-mm 0.001096,0.001096 \
+    --flip-z -o left.json\n  \
+    vbhas calib tsai --points ncc.csv --sensor star-i --size 576x576 --json -o cam.json | jq .f_mm")]
+pub struct TsaiArgs {
+    /// CSV of target points and their pixels, header X,Y,Z,u,v.
+    #[arg(long, value_name = "FILE.csv")]
+    pub points: PathBuf,
+    /// Length unit of X, Y, Z (mm, m, cm, in…); the calibration works in mm.
+    #[arg(long, value_name = "UNIT", default_value = "mm")]
+    pub unit: Unit,
+    /// Image size WxH in pixels: the nominal principal point is its centre.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: [u32; 2],
+    /// Pixel pitch DX,DY in mm (one sensor cell per image pixel).
+    #[arg(long, value_name = "DX,DY", value_parser = parse_pitch, conflicts_with = "sensor")]
+    pub pixel_mm: Option<[f64; 2]>,
+    /// A known sensor: star-i (Photometrics Star I, 576×576 cells of 0.023 mm).
+    #[arg(long, value_name = "NAME", value_parser = ["star-i"])]
+    pub sensor: Option<String>,
+    /// Treat the target as planar (the points may carry measurement noise off the plane).
+    #[arg(long, conflicts_with = "non_coplanar")]
+    pub coplanar: bool,
+    /// Treat the target as 3D even when it is nearly planar.
+    #[arg(long)]
+    pub non_coplanar: bool,
+    /// Nonlinear objective: sensor (Willson's undistorted sensor error, mm)
+    /// or pixel (then a last pass on the reprojection error, px).
+    #[arg(long, value_name = "OBJ", default_value = "sensor", value_parser = ["sensor", "pixel"])]
+    pub objective: String,
+    /// T_x = A4·T_y as the book and Willson's code (E4.28), not A4·T_y/s_x.
+    #[arg(long)]
+    pub willson_compat: bool,
+    /// Negate Z before calibrating: for target coordinates that are
+    /// left-handed as seen. The camera is then in the flipped frame.
+    #[arg(long)]
+    pub flip_z: bool,
+    /// Camera document output (written atomically); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print a JSON report (parameters of every stage, errors) on stdout;
+    /// needs -o for the camera document.
+    #[arg(long, requires = "output")]
+    pub json: bool,
+}
+
+/// `DX,DY`, both positive, mm.
+fn parse_pitch(s: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("expected a pixel pitch DX,DY in mm such as 0.01,0.01, found '{s}'");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
+        return Err(bad());
+    }
+    Ok([a, b])
+}
+
+/// One stage of the `--json` report.
+#[derive(Serialize)]
+struct TsaiStageReport {
+    name: &'static str,
+    f_mm: f64,
+    kappa1: f64,
+    sx: f64,
+    cx: f64,
+    cy: f64,
+    r_deg: [f64; 3],
+    t_mm: [f64; 3],
+    cost: f64,
+    iterations: usize,
+}
+
+/// The `--json` report of `calib tsai`; field names are part of the interface.
+#[derive(Serialize)]
+struct TsaiReport {
+    method: &'static str,
+    coplanar: bool,
+    objective: &'static str,
+    f_mm: f64,
+    kappa1: f64,
+    sx: f64,
+    cx: f64,
+    cy: f64,
+    /// Tsai's angles R_x, R_y, R_z (R = Rz·Ry·Rx), degrees.
+    r_deg: [f64; 3],
+    t_mm: [f64; 3],
+    fx: f64,
+    fy: f64,
+    dist: [f64; 5],
+    brown_conrady_max_px: f64,
+    rms_px: f64,
+    mean_px: f64,
+    max_px: f64,
+    undistorted_mean_px: f64,
+    object_mean_mm: f64,
+    normalised_error: f64,
+    points: usize,
+    world_offset_mm: [f64; 3],
+    flip_z: bool,
+    stages: Vec<TsaiStageReport>,
+    iterations: usize,
+    converged: bool,
+}
+
+fn stage_report(s: &vbhas_calib::TsaiStage) -> TsaiStageReport {
+    let c = &s.camera;
+    TsaiStageReport {
+        name: s.name,
+        f_mm: c.f,
+        kappa1: c.kappa1,
+        sx: c.sx,
+        cx: c.cx,
+        cy: c.cy,
+        r_deg: c.rpy().map(f64::to_degrees),
+        t_mm: c.pose.t.into(),
+        cost: s.cost,
+        iterations: s.iterations,
+    }
+}
+
+fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
+    use vbhas_calib::{calibrate_tsai, parse_tsai_points, Planarity, TsaiObjective, TsaiSensor};
+    let output = Output::from_arg(args.output.as_deref());
+    let [w, h] = args.size;
+    let sensor = match (&args.pixel_mm, args.sensor.as_deref()) {
+        (Some([dx, dy]), None) => TsaiSensor {
+            dx: *dx,
+            dy: *dy,
+            ncx: f64::from(w),
+            nfx: f64::from(w),
+        },
+        (None, Some("star-i")) => TsaiSensor::STAR_I,
+        _ => {
+            return Err(usage(
+                "give the sensor: --pixel-mm DX,DY or --sensor star-i",
+            ))
+        }
+    };
+    let path = &args.points;
+    let bytes = crate::io::read_file(path)?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| CalibError::invalid("not UTF-8 text").in_file(path))?;
+    let (mut world, image) = parse_tsai_points(&text).map_err(|e| e.in_file(path))?;
+    let mm = args.unit.metres() * 1000.0;
+    for x in &mut world {
+        *x *= mm;
+        if args.flip_z {
+            x.z = -x.z;
+        }
+    }
+    let mut options = TsaiOptions::new(
+        sensor,
+        [(f64::from(w) - 1.0) / 2.0, (f64::from(h) - 1.0) / 2.0],
+    );
+    options.planarity = match (args.coplanar, args.non_coplanar) {
+        (true, _) => Planarity::Coplanar,
+        (_, true) => Planarity::NonCoplanar,
+        _ => Planarity::Auto,
+    };
+    let pixel = args.objective == "pixel";
+    options.objective = if pixel {
+        TsaiObjective::Pixel
+    } else {
+        TsaiObjective::Sensor
+    };
+    options.willson_compat = args.willson_compat;
+    let result = calibrate_tsai(&world, &image, &options).map_err(|e| e.in_file(path))?;
+    let c = result.camera;
+    // The Brown–Conrady fit covers the image out to its farthest corner.
+    let k = c.intrinsics();
+    let r_max = [
+        [0.0, 0.0],
+        [f64::from(w) - 1.0, 0.0],
+        [0.0, f64::from(h) - 1.0],
+        [f64::from(w) - 1.0, f64::from(h) - 1.0],
+    ]
+    .iter()
+    .map(|p| {
+        let [u, v] = c.undistort_pixel(p[0], p[1]);
+        ((u - k.cx) / k.fx).hypot((v - k.cy) / k.fy)
+    })
+    .fold(0.0, f64::max);
+    let (mut camera, bc_worst) = c.to_brown_conrady(r_max).map_err(|e| e.in_file(path))?;
+    camera.pose.t *= 1e-3;
+    let mut doc = CameraDocument::from_camera(&camera, Some(args.size));
+    doc.rms_px = Some(result.errors.rms_px);
+    let e = result.errors;
+    if !crate::msg::quiet() {
+        let mut s = String::new();
+        let [rx, ry, rz] = c.rpy().map(f64::to_degrees);
+        let _ = writeln!(
+            s,
+            "tsai: {} points, {}, {} iterations{}",
+            world.len(),
+            if result.coplanar {
+                "coplanar"
+            } else {
+                "non-coplanar"
+            },
+            result.iterations,
+            if args.flip_z { ", Z flipped" } else { "" }
+        );
+        let _ = writeln!(
+            s,
+            "  f {:.6} mm  kappa1 {:.6e} /mm2  sx {:.6}  cx {:.3}  cy {:.3}",
+            c.f, c.kappa1, c.sx, c.cx, c.cy
+        );
+        let _ = writeln!(
+            s,
+            "  R {rx:.6} {ry:.6} {rz:.6} deg  T {:.4} {:.4} {:.4} mm",
+            c.pose.t.x, c.pose.t.y, c.pose.t.z
+        );
+        let _ = writeln!(
+            s,
+            "  mean {:.4} px  rms {:.4} px  max {:.4} px  (undistorted mean {:.4} px, object {:.4} mm)",
+            e.mean_px, e.rms_px, e.max_px, e.undistorted_mean_px, e.object_mean_mm
+        );
+        let _ = writeln!(s, "  as Brown-Conrady k1 k2 k3: within {bc_worst:.3} px");
+        let _ = std::io::stderr().write_all(s.as_bytes());
+    }
+    output.write(doc.to_json()?.as_bytes())?;
+    if args.json {
+        let report = TsaiReport {
+            method: "tsai",
+            coplanar: result.coplanar,
+            objective: if pixel { "pixel" } else { "sensor" },
+            f_mm: c.f,
+            kappa1: c.kappa1,
+            sx: c.sx,
+            cx: c.cx,
+            cy: c.cy,
+            r_deg: c.rpy().map(f64::to_degrees),
+            t_mm: c.pose.t.into(),
+            fx: k.fx,
+            fy: k.fy,
+            dist: camera.distortion.to_array(),
+            brown_conrady_max_px: bc_worst,
+            rms_px: e.rms_px,
+            mean_px: e.mean_px,
+            max_px: e.max_px,
+            undistorted_mean_px: e.undistorted_mean_px,
+            object_mean_mm: e.object_mean_mm,
+            normalised_error: e.normalised,
+            points: world.len(),
+            world_offset_mm: result.world_offset.into(),
+            flip_z: args.flip_z,
+            stages: result.stages.iter().map(stage_report).collect(),
+            iterations: result.iterations,
+            converged: result.converged,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
 }
