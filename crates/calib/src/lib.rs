@@ -16,6 +16,11 @@
 //! - [`calibrate_tsai`]: Tsai's linear method and nonlinear refinement of
 //!   the κ1 model, coplanar or not, from one view of a target
 //!   ([`parse_tsai_points`] reads its `X,Y,Z,u,v` CSV).
+//! - [`calibrate_stereo`]: the relative pose of two calibrated cameras
+//!   from view pairs of a planar target, jointly refined
+//!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
+//!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
+//!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //!
 //! # Conventions
@@ -43,6 +48,7 @@
 mod document;
 mod error;
 pub mod lm;
+mod stereo;
 mod tsai;
 mod tsai_calibration;
 mod zhang;
@@ -52,6 +58,12 @@ mod zhang;
 // them so its users need one import.
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
+pub use stereo::{
+    calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
+    projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,
+    triangulate, triangulate_linear, Rectification, RectificationMap, StereoOptions, StereoResult,
+    Triangulated,
+};
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{
     calibrate_tsai, parse_tsai_points, tsai_errors, Planarity, TsaiErrors, TsaiObjective,

@@ -714,26 +714,14 @@ fn check_input(
     }
     let thickness = eig[2].sqrt() / extent;
     // Image points on one line: an edge-on plane, or points that coincide.
-    let m = image.len() as f64;
-    let c = image
-        .iter()
-        .fold([0.0; 2], |a, p| [a[0] + p[0] / m, a[1] + p[1] / m]);
-    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
-    for p in image {
-        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
-        sxx += dx * dx;
-        sxy += dx * dy;
-        syy += dy * dy;
-    }
-    let tr = sxx + syy;
-    let det = sxx * syy - sxy * sxy;
-    if !(tr > 0.0) {
-        return Err(CalibError::degenerate("all image points coincide"));
-    }
-    if det <= 1e-12 * tr * tr {
-        return Err(CalibError::degenerate(
-            "the image points are collinear: the target is seen edge-on",
-        ));
+    match crate::stereo::collinear(image) {
+        None => return Err(CalibError::degenerate("all image points coincide")),
+        Some(true) => {
+            return Err(CalibError::degenerate(
+                "the image points are collinear: the target is seen edge-on",
+            ))
+        }
+        Some(false) => {}
     }
     Ok((extent, thickness))
 }

@@ -310,7 +310,7 @@ fn closed_form_intrinsics(
 }
 
 /// The pose of a view from its homography (Zhang 1998 §3.1).
-fn pose_from_homography(k: &Intrinsics, h: &Matrix3<f64>) -> Option<Pose> {
+pub(crate) fn pose_from_homography(k: &Intrinsics, h: &Matrix3<f64>) -> Option<Pose> {
     let k_inv = k.k().try_inverse()?;
     let m = k_inv * h;
     let (c1, c2, c3) = (m.column(0), m.column(1), m.column(2));

@@ -1,0 +1,818 @@
+//! Two calibrated cameras (book 4.3.3, eqs. 4-33…4-38, and the epipolar
+//! constraint of 4.2.1.5, eqs. 4-9, 4-10; spec 03-04 §5.5, §6.3; Bouguet's
+//! Camera Calibration Toolbox, `go_calib_stereo.m` and `rectify_stereo_pair.m`).
+//!
+//! - [`relative_pose_from_views`]: Bouguet's initial estimate of the right
+//!   camera's pose relative to the left from per-view board poses: per view
+//!   `R_i = R_r·R_lᵀ`, `T_i = t_r − R_i·t_l`, then the median of the
+//!   rotation vectors and of `T`, component by component.
+//! - [`calibrate_stereo`]: that estimate, then Levenberg–Marquardt on the
+//!   relative pose and one board pose per view pair (the right camera sees
+//!   the board through the relative pose), pixel reprojection error of both
+//!   cameras, intrinsics and distortion held at their own calibrations
+//!   (Bouguet's toolbox also refines them; [O] keeps them fixed).
+//! - [`essential_matrix`], [`fundamental_matrix`], [`epipolar_line`],
+//!   [`epipolar_distance`]: the epipolar geometry of undistorted pixels.
+//! - [`rectify`] and [`rectification_map`]: Bouguet's rectification (each
+//!   camera turned by half the relative rotation, then both so that the
+//!   baseline is the x axis), one common `K`, and per-pixel source maps as
+//!   OpenCV's `initUndistortRectifyMap`.
+//! - [`triangulate_linear`] (eqs. 4-35, 4-36: the 4×3 least squares on the
+//!   projection matrices, by SVD) and [`triangulate`] (then eq. 4-37 by
+//!   Levenberg–Marquardt with the analytic Jacobian, on the observed,
+//!   distorted pixels).
+//!
+//! Frames: `right_from_left` maps left-camera coordinates to right-camera
+//! ones, `X_r = R·X_l + T`, in the unit of the target.
+
+use crate::lm::{self, LmOptions};
+use crate::zhang::pose_from_homography;
+use crate::{
+    d_rotate_d_vector, homography, rotation_from_vector, skew_matrix, vector_from_rotation,
+    CalibError, Camera, Intrinsics, Pose, Result,
+};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
+
+/// Bouguet's initial relative pose: the per-component median of the
+/// per-view relative rotation vectors and translations.
+///
+/// `left[i]` and `right[i]` are the board→camera poses of view pair `i`.
+///
+/// # Errors
+/// [`CalibError::TooFewViews`] without views,
+/// [`CalibError::PointCountMismatch`] (views as points) when the counts
+/// differ, [`CalibError::NotFinite`] for a non-finite pose.
+pub fn relative_pose_from_views(left: &[Pose], right: &[Pose]) -> Result<Pose> {
+    if left.is_empty() {
+        return Err(CalibError::TooFewViews {
+            method: "stereo calibration",
+            need: 1,
+            found: 0,
+        });
+    }
+    if left.len() != right.len() {
+        return Err(CalibError::invalid(format!(
+            "stereo calibration: {} left views but {} right views",
+            left.len(),
+            right.len()
+        )));
+    }
+    let mut oms = Vec::with_capacity(left.len());
+    let mut ts = Vec::with_capacity(left.len());
+    for (i, (l, r)) in left.iter().zip(right).enumerate() {
+        if !l
+            .rvec
+            .iter()
+            .chain(&l.t)
+            .chain(&r.rvec)
+            .chain(&r.t)
+            .all(|v| v.is_finite())
+        {
+            return Err(CalibError::NotFinite {
+                what: "view pose".into(),
+                index: i,
+            });
+        }
+        let rel = r.rotation() * l.rotation().transpose();
+        ts.push(r.t - rel * l.t);
+        oms.push(vector_from_rotation(&rel));
+    }
+    let median = |vals: &mut Vec<f64>| {
+        vals.sort_by(f64::total_cmp);
+        let n = vals.len();
+        if n % 2 == 1 {
+            vals[n / 2]
+        } else {
+            0.5 * (vals[n / 2 - 1] + vals[n / 2])
+        }
+    };
+    let med = |vs: &[Vector3<f64>]| {
+        Vector3::from_fn(|k, _| median(&mut vs.iter().map(|v| v[k]).collect()))
+    };
+    Ok(Pose {
+        rvec: med(&oms),
+        t: med(&ts),
+    })
+}
+
+/// Stereo calibration settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoOptions {
+    /// Stopping rules of the joint refinement.
+    pub lm: LmOptions,
+}
+
+impl Default for StereoOptions {
+    fn default() -> Self {
+        StereoOptions {
+            lm: LmOptions {
+                max_iterations: 200,
+                ..LmOptions::default()
+            },
+        }
+    }
+}
+
+/// A calibrated stereo pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StereoResult {
+    /// Right camera from left camera, `X_r = R·X_l + T`, target units.
+    pub right_from_left: Pose,
+    /// Bouguet's initial estimate, before the joint refinement.
+    pub initial: Pose,
+    /// Board→left-camera pose of each view pair, refined.
+    pub board_poses: Vec<Pose>,
+    /// Essential matrix `[T]×·R` (target units).
+    pub essential: Matrix3<f64>,
+    /// Fundamental matrix on undistorted pixels, `x_rᵀ·F·x_l = 0`, unit
+    /// Frobenius norm.
+    pub fundamental: Matrix3<f64>,
+    /// RMS reprojection error over both cameras, px.
+    pub rms_px: f64,
+    /// RMS of the left camera alone, px.
+    pub rms_left_px: f64,
+    /// RMS of the right camera alone, px.
+    pub rms_right_px: f64,
+    /// Levenberg–Marquardt iterations.
+    pub iterations: usize,
+    /// True when the refinement met a stopping rule before its limit.
+    pub converged: bool,
+}
+
+impl StereoResult {
+    /// The baseline `|T|`, target units.
+    pub fn baseline(&self) -> f64 {
+        self.right_from_left.t.norm()
+    }
+}
+
+/// How the 2D points spread: `None` when they all coincide, `Some(true)`
+/// when they lie on one line (to 1e-6 of their spread), else `Some(false)`.
+pub(crate) fn collinear(points: &[[f64; 2]]) -> Option<bool> {
+    let m = points.len().max(1) as f64;
+    let c = points
+        .iter()
+        .fold([0.0; 2], |a, p| [a[0] + p[0] / m, a[1] + p[1] / m]);
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for p in points {
+        let (dx, dy) = (p[0] - c[0], p[1] - c[1]);
+        sxx += dx * dx;
+        sxy += dx * dy;
+        syy += dy * dy;
+    }
+    let tr = sxx + syy;
+    if !(tr > 0.0) {
+        return None;
+    }
+    Some(sxx * syy - sxy * sxy <= 1e-12 * tr * tr)
+}
+
+/// The board→camera pose of one view: homography on undistorted normalised
+/// points (Zhang §3.1), then Levenberg–Marquardt on its reprojection error.
+fn view_pose(
+    camera: &Camera,
+    model: &[[f64; 2]],
+    pixels: &[[f64; 2]],
+    view: usize,
+) -> Result<Pose> {
+    let normalised = pixels
+        .iter()
+        .map(|p| {
+            let [xd, yd] = camera.intrinsics.to_normalised(p[0], p[1]);
+            camera.distortion.undistort(xd, yd).map_err(|e| {
+                CalibError::degenerate(format!("view {view}: a pixel cannot be undistorted: {e}"))
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let h = homography(model, &normalised, view)?;
+    let unit = Intrinsics {
+        fx: 1.0,
+        fy: 1.0,
+        cx: 0.0,
+        cy: 0.0,
+        skew: 0.0,
+    };
+    let start = pose_from_homography(&unit, &h).ok_or_else(|| {
+        CalibError::degenerate(format!("view {view}: no pose fits its homography"))
+    })?;
+    let model3: Vec<Vector3<f64>> = model
+        .iter()
+        .map(|p| Vector3::new(p[0], p[1], 0.0))
+        .collect();
+    let p0 = DVector::from_iterator(6, start.rvec.iter().chain(&start.t).copied());
+    let (p, _) = lm::minimise(
+        p0,
+        |p| {
+            let cam = Camera {
+                pose: Pose {
+                    rvec: Vector3::new(p[0], p[1], p[2]),
+                    t: Vector3::new(p[3], p[4], p[5]),
+                },
+                ..*camera
+            };
+            let rot = cam.pose.rotation();
+            let mut r = DVector::zeros(2 * model3.len());
+            let mut j = DMatrix::zeros(2 * model3.len(), 6);
+            for (k, (x, obs)) in model3.iter().zip(pixels).enumerate() {
+                let pr = cam.project_with_rotation(&rot, x)?;
+                for a in 0..2 {
+                    r[2 * k + a] = pr.pixel[a] - obs[a];
+                    for c in 0..3 {
+                        j[(2 * k + a, c)] = pr.d_rvec[a][c];
+                        j[(2 * k + a, 3 + c)] = pr.d_t[a][c];
+                    }
+                }
+            }
+            Some((r, j))
+        },
+        LmOptions::default(),
+    )
+    .ok_or_else(|| {
+        CalibError::degenerate(format!("view {view}: the board lies behind the camera"))
+    })?;
+    Ok(Pose {
+        rvec: Vector3::new(p[0], p[1], p[2]),
+        t: Vector3::new(p[3], p[4], p[5]),
+    })
+}
+
+/// Residuals (left u v, right u v per point, view by view) and Jacobian of
+/// the joint problem: `p = [rel rvec, rel t, (rvec_i, t_i)…]`.
+fn stereo_residuals(
+    left: &Camera,
+    right: &Camera,
+    model: &[Vector3<f64>],
+    views: &[(Vec<[f64; 2]>, Vec<[f64; 2]>)],
+    p: &DVector<f64>,
+) -> Option<(DVector<f64>, DMatrix<f64>)> {
+    let n = p.len();
+    let m = 4 * model.len() * views.len();
+    let mut r = DVector::zeros(m);
+    let mut j = DMatrix::zeros(m, n);
+    let rel = Camera {
+        pose: Pose {
+            rvec: Vector3::new(p[0], p[1], p[2]),
+            t: Vector3::new(p[3], p[4], p[5]),
+        },
+        ..*right
+    };
+    let rel_rot = rel.pose.rotation();
+    let mut row = 0;
+    for (v, (pl, pr)) in views.iter().enumerate() {
+        let o = 6 + 6 * v;
+        let board = Pose {
+            rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
+            t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
+        };
+        let cam_l = Camera {
+            pose: board,
+            ..*left
+        };
+        let rot = board.rotation();
+        for (k, x) in model.iter().enumerate() {
+            let a = cam_l.project_with_rotation(&rot, x)?;
+            for c in 0..2 {
+                r[row + c] = a.pixel[c] - pl[k][c];
+                for q in 0..3 {
+                    j[(row + c, o + q)] = a.d_rvec[c][q];
+                    j[(row + c, o + 3 + q)] = a.d_t[c][q];
+                }
+            }
+            // The right camera sees X_l = R_i·X + t_i through the relative pose.
+            let xl = rot * x + board.t;
+            let b = rel.project_with_rotation(&rel_rot, &xl)?;
+            // ∂u/∂X_l = (∂u/∂X_r)·R_rel; ∂X_l/∂rvec_i, ∂X_l/∂t_i = I.
+            let du_dxr = nalgebra::Matrix2x3::from_fn(|a, c| b.d_t[a][c]);
+            let du_dxl = du_dxr * rel_rot;
+            let du_drv = du_dxl * d_rotate_d_vector(&board.rvec, &rot, x);
+            for c in 0..2 {
+                let rr = row + 2 + c;
+                r[rr] = b.pixel[c] - pr[k][c];
+                for q in 0..3 {
+                    j[(rr, q)] = b.d_rvec[c][q];
+                    j[(rr, 3 + q)] = b.d_t[c][q];
+                    j[(rr, o + q)] = du_drv[(c, q)];
+                    j[(rr, o + 3 + q)] = du_dxl[(c, q)];
+                }
+            }
+            row += 4;
+        }
+    }
+    Some((r, j))
+}
+
+/// Calibrates the relative pose of two cameras whose intrinsics and
+/// distortion are known (`left`, `right`; their poses are ignored) from
+/// view pairs of a planar target `model` (`(X, Y)` on `Z = 0`): `views[i]`
+/// holds the model's points in the left and the right image, pixels.
+///
+/// # Errors
+/// [`CalibError::TooFewViews`] without views; [`CalibError::TooFewPoints`]
+/// below 4 model points; [`CalibError::PointCountMismatch`] when a view
+/// does not have one pixel per model point in each image;
+/// [`CalibError::NotFinite`]; [`CalibError::Degenerate`] for a collinear
+/// model, an edge-on view or a board behind a camera;
+/// [`CalibError::Diverged`] when the refinement fails or does not converge.
+pub fn calibrate_stereo(
+    left: &Camera,
+    right: &Camera,
+    model: &[[f64; 2]],
+    views: &[(Vec<[f64; 2]>, Vec<[f64; 2]>)],
+    options: &StereoOptions,
+) -> Result<StereoResult> {
+    if views.is_empty() {
+        return Err(CalibError::TooFewViews {
+            method: "stereo calibration",
+            need: 1,
+            found: 0,
+        });
+    }
+    if model.len() < 4 {
+        return Err(CalibError::TooFewPoints {
+            view: 0,
+            need: 4,
+            found: model.len(),
+        });
+    }
+    if let Some(i) = model
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(CalibError::NotFinite {
+            what: "model point".into(),
+            index: i,
+        });
+    }
+    for (v, (pl, pr)) in views.iter().enumerate() {
+        for (side, pts) in [("left", pl), ("right", pr)] {
+            if pts.len() != model.len() {
+                return Err(CalibError::PointCountMismatch {
+                    view: v,
+                    found: pts.len(),
+                    expected: model.len(),
+                });
+            }
+            if let Some(i) = pts
+                .iter()
+                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+            {
+                return Err(CalibError::NotFinite {
+                    what: format!("view {v} {side} point"),
+                    index: i,
+                });
+            }
+        }
+    }
+    let mut lp = Vec::with_capacity(views.len());
+    let mut rp = Vec::with_capacity(views.len());
+    for (v, (pl, pr)) in views.iter().enumerate() {
+        for (side, pts) in [("left", pl), ("right", pr)] {
+            match collinear(pts) {
+                None => {
+                    return Err(CalibError::degenerate(format!(
+                        "view {v}: all {side} image points coincide"
+                    )))
+                }
+                Some(true) => {
+                    return Err(CalibError::degenerate(format!(
+                        "view {v}: the {side} image points are collinear: the board is seen edge-on"
+                    )))
+                }
+                Some(false) => {}
+            }
+        }
+        lp.push(view_pose(left, model, pl, v)?);
+        rp.push(view_pose(right, model, pr, v)?);
+    }
+    let initial = relative_pose_from_views(&lp, &rp)?;
+    let model3: Vec<Vector3<f64>> = model
+        .iter()
+        .map(|p| Vector3::new(p[0], p[1], 0.0))
+        .collect();
+    let mut p0 = Vec::with_capacity(6 + 6 * views.len());
+    p0.extend(initial.rvec.iter().chain(&initial.t));
+    for pose in &lp {
+        p0.extend(pose.rvec.iter().chain(&pose.t));
+    }
+    let diverged = |message: String| CalibError::Diverged {
+        method: "stereo refinement",
+        message,
+    };
+    let (p, report) = lm::minimise(
+        DVector::from_vec(p0),
+        |p| stereo_residuals(left, right, &model3, views, p),
+        options.lm,
+    )
+    .ok_or_else(|| diverged("the initial poses put the board behind a camera".into()))?;
+    if !report.converged || p.iter().any(|v| !v.is_finite()) {
+        return Err(diverged(format!(
+            "{} iterations without meeting a stopping rule",
+            report.iterations
+        )));
+    }
+    let (r, _) = stereo_residuals(left, right, &model3, views, &p)
+        .ok_or_else(|| diverged("the refined poses put the board behind a camera".into()))?;
+    let (mut sl, mut sr) = (0.0, 0.0);
+    for chunk in r.as_slice().chunks(4) {
+        sl += chunk[0] * chunk[0] + chunk[1] * chunk[1];
+        sr += chunk[2] * chunk[2] + chunk[3] * chunk[3];
+    }
+    let npts = (model.len() * views.len()) as f64;
+    let right_from_left = Pose {
+        rvec: Vector3::new(p[0], p[1], p[2]),
+        t: Vector3::new(p[3], p[4], p[5]),
+    };
+    if right_from_left.t.norm() == 0.0 {
+        return Err(CalibError::degenerate(
+            "the two cameras coincide (zero baseline)",
+        ));
+    }
+    let board_poses = (0..views.len())
+        .map(|v| {
+            let o = 6 + 6 * v;
+            Pose {
+                rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
+                t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
+            }
+        })
+        .collect();
+    let essential = essential_matrix(&right_from_left);
+    let fundamental = fundamental_matrix(&left.intrinsics, &right.intrinsics, &right_from_left)?;
+    Ok(StereoResult {
+        right_from_left,
+        initial,
+        board_poses,
+        essential,
+        fundamental,
+        rms_px: ((sl + sr) / (2.0 * npts)).sqrt(),
+        rms_left_px: (sl / npts).sqrt(),
+        rms_right_px: (sr / npts).sqrt(),
+        iterations: report.iterations,
+        converged: report.converged,
+    })
+}
+
+/// `E = [T]×·R` of `right_from_left`: `x_rᵀ·E·x_l = 0` for normalised
+/// ideal points.
+pub fn essential_matrix(right_from_left: &Pose) -> Matrix3<f64> {
+    skew_matrix(&right_from_left.t) * right_from_left.rotation()
+}
+
+/// `F = K_r⁻ᵀ·E·K_l⁻¹`, scaled to unit Frobenius norm: `x_rᵀ·F·x_l = 0`
+/// for undistorted pixels (book eq. 4-9).
+///
+/// # Errors
+/// [`CalibError::Invalid`] for a singular `K` or a zero baseline.
+pub fn fundamental_matrix(
+    left: &Intrinsics,
+    right: &Intrinsics,
+    right_from_left: &Pose,
+) -> Result<Matrix3<f64>> {
+    let kl = left
+        .k()
+        .try_inverse()
+        .ok_or_else(|| CalibError::invalid("the left K is singular"))?;
+    let kr = right
+        .k()
+        .try_inverse()
+        .ok_or_else(|| CalibError::invalid("the right K is singular"))?;
+    let f = kr.transpose() * essential_matrix(right_from_left) * kl;
+    let n = f.norm();
+    if !(n > 0.0 && n.is_finite()) {
+        return Err(CalibError::invalid(
+            "no epipolar geometry without a baseline",
+        ));
+    }
+    Ok(f / n)
+}
+
+/// The epipolar line `(a, b, c)`, `a² + b² = 1`, in the right image of the
+/// left undistorted pixel `p` (`F·p`; for the left line of a right pixel
+/// pass `Fᵀ`). `a·u + b·v + c` is then a signed distance in pixels.
+pub fn epipolar_line(f: &Matrix3<f64>, p: [f64; 2]) -> [f64; 3] {
+    let l = f * Vector3::new(p[0], p[1], 1.0);
+    let n = l.x.hypot(l.y);
+    if n > 0.0 {
+        [l.x / n, l.y / n, l.z / n]
+    } else {
+        [0.0, 0.0, 0.0]
+    }
+}
+
+/// Distance, px, of the right undistorted pixel `q` from the epipolar line
+/// of the left undistorted pixel `p` (book eq. 4-10).
+pub fn epipolar_distance(f: &Matrix3<f64>, p: [f64; 2], q: [f64; 2]) -> f64 {
+    let [a, b, c] = epipolar_line(f, p);
+    (a * q[0] + b * q[1] + c).abs()
+}
+
+/// Bouguet's rectification of a stereo pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rectification {
+    /// Rotation from the left camera frame to the rectified left frame.
+    pub r_left: Matrix3<f64>,
+    /// Rotation from the right camera frame to the rectified right frame.
+    pub r_right: Matrix3<f64>,
+    /// The common intrinsics of both rectified images (zero skew).
+    pub k: Intrinsics,
+    /// Left projection matrix in the rectified left frame, `K·[I | 0]`.
+    pub p_left: Matrix3x4<f64>,
+    /// Right projection matrix, `K·[I | (B, 0, 0)]` with `B` the signed
+    /// baseline along the rectified x axis.
+    pub p_right: Matrix3x4<f64>,
+}
+
+/// Bouguet's rectification (`rectify_stereo_pair.m`, as OpenCV's
+/// `stereoRectify` with zero disparity): each camera turned by half the
+/// relative rotation, then both so that the baseline lies along x; one
+/// focal length (the smaller `fy` of the two) and one principal point (the
+/// mean of the two cameras' principal points mapped into the rectified
+/// frame), so corresponding points share their row.
+///
+/// # Errors
+/// [`CalibError::Invalid`] for a zero baseline.
+pub fn rectify(
+    left: &Intrinsics,
+    right: &Intrinsics,
+    right_from_left: &Pose,
+) -> Result<Rectification> {
+    let t = right_from_left.t;
+    if !(t.norm() > 0.0) {
+        return Err(CalibError::invalid(
+            "rectification needs a non-zero baseline",
+        ));
+    }
+    let r_half = rotation_from_vector(&(-0.5 * right_from_left.rvec));
+    let th = r_half * t;
+    let uu = Vector3::new(if th.x > 0.0 { 1.0 } else { -1.0 }, 0.0, 0.0);
+    let ww = th.cross(&uu);
+    let nw = ww.norm();
+    let w_rot = if nw > 0.0 {
+        rotation_from_vector(&(ww * ((th.x.abs() / th.norm()).clamp(-1.0, 1.0).acos() / nw)))
+    } else {
+        Matrix3::identity()
+    };
+    let r_left = w_rot * r_half.transpose();
+    let r_right = w_rot * r_half;
+    let f = left.fy.min(right.fy);
+    // Each camera's principal ray lands, in the rectified image, where its
+    // principal point was, on average over the two cameras.
+    let centre = |k: &Intrinsics, r: &Matrix3<f64>| {
+        let d = r * Vector3::new(0.0, 0.0, 1.0);
+        [k.cx - f * d.x / d.z, k.cy - f * d.y / d.z]
+    };
+    let (cl, cr) = (centre(left, &r_left), centre(right, &r_right));
+    let k = Intrinsics {
+        fx: f,
+        fy: f,
+        cx: 0.5 * (cl[0] + cr[0]),
+        cy: 0.5 * (cl[1] + cr[1]),
+        skew: 0.0,
+    };
+    let km = k.k();
+    let mut p_left = Matrix3x4::zeros();
+    p_left.fixed_view_mut::<3, 3>(0, 0).copy_from(&km);
+    let b = r_right * t;
+    let mut p_right = p_left;
+    p_right.set_column(3, &(km * Vector3::new(b.x, 0.0, 0.0)));
+    Ok(Rectification {
+        r_left,
+        r_right,
+        k,
+        p_left,
+        p_right,
+    })
+}
+
+/// The rectified pixel of an observed (distorted) pixel of `camera`
+/// turned by `r_rect` into the frame with intrinsics `k`.
+///
+/// # Errors
+/// [`CalibError::Degenerate`] when the pixel cannot be undistorted or its
+/// ray points away from the rectified image.
+pub fn rectify_point(
+    camera: &Camera,
+    r_rect: &Matrix3<f64>,
+    k: &Intrinsics,
+    pixel: [f64; 2],
+) -> Result<[f64; 2]> {
+    let [xd, yd] = camera.intrinsics.to_normalised(pixel[0], pixel[1]);
+    let [x, y] = camera
+        .distortion
+        .undistort(xd, yd)
+        .map_err(|e| CalibError::degenerate(format!("cannot undistort {pixel:?}: {e}")))?;
+    let d = r_rect * Vector3::new(x, y, 1.0);
+    if d.z <= 0.0 {
+        return Err(CalibError::degenerate(format!(
+            "the ray of {pixel:?} points away from the rectified image"
+        )));
+    }
+    Ok(k.to_pixel(d.x / d.z, d.y / d.z))
+}
+
+/// Per-pixel source coordinates of a rectified image: `map_x[v·w + u]`,
+/// `map_y[v·w + u]` is the observed pixel of `camera` that rectified pixel
+/// `(u, v)` shows (NaN where its ray is behind the camera), for resampling
+/// as OpenCV's `remap`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RectificationMap {
+    /// Width of the rectified image, px.
+    pub width: u32,
+    /// Height of the rectified image, px.
+    pub height: u32,
+    /// Source u per rectified pixel, row-major.
+    pub map_x: Vec<f32>,
+    /// Source v per rectified pixel, row-major.
+    pub map_y: Vec<f32>,
+}
+
+/// The map of `camera` for rectification `r_rect` (one of
+/// [`Rectification::r_left`], [`Rectification::r_right`]) and common
+/// intrinsics `k`, `size = [width, height]` (OpenCV's
+/// `initUndistortRectifyMap`).
+pub fn rectification_map(
+    camera: &Camera,
+    r_rect: &Matrix3<f64>,
+    k: &Intrinsics,
+    size: [u32; 2],
+) -> RectificationMap {
+    let [w, h] = size;
+    let n = w as usize * h as usize;
+    let mut map_x = Vec::with_capacity(n);
+    let mut map_y = Vec::with_capacity(n);
+    let back = r_rect.transpose();
+    let cam = Camera {
+        pose: Pose::identity(),
+        ..*camera
+    };
+    for v in 0..h {
+        for u in 0..w {
+            let [x, y] = k.to_normalised(f64::from(u), f64::from(v));
+            let ray = back * Vector3::new(x, y, 1.0);
+            match cam.project(&ray) {
+                Some([su, sv]) => {
+                    map_x.push(su as f32);
+                    map_y.push(sv as f32);
+                }
+                None => {
+                    map_x.push(f32::NAN);
+                    map_y.push(f32::NAN);
+                }
+            }
+        }
+    }
+    RectificationMap {
+        width: w,
+        height: h,
+        map_x,
+        map_y,
+    }
+}
+
+/// The projection matrix `K·[R | t]` of a camera (no distortion).
+pub fn projection_matrix(camera: &Camera) -> Matrix3x4<f64> {
+    let mut rt = Matrix3x4::zeros();
+    rt.fixed_view_mut::<3, 3>(0, 0)
+        .copy_from(&camera.pose.rotation());
+    rt.set_column(3, &camera.pose.t);
+    camera.intrinsics.k() * rt
+}
+
+/// The linear triangulation of eqs. 4-35, 4-36: each camera `c` with
+/// projection matrix `M^c` and undistorted pixel `(u_c, v_c)` gives two
+/// rows `(u_c·M^c_3 − M^c_1)·X = M^c_14 − u_c·M^c_34` (and with `v`); the
+/// 4×3 system is solved by SVD (an algebraic, not a geometric, least
+/// squares: E4.34).
+///
+/// # Errors
+/// [`CalibError::Degenerate`] when the rays are parallel (the system is
+/// singular), [`CalibError::NotFinite`] for a non-finite pixel.
+pub fn triangulate_linear(
+    m1: &Matrix3x4<f64>,
+    m2: &Matrix3x4<f64>,
+    p1: [f64; 2],
+    p2: [f64; 2],
+) -> Result<Vector3<f64>> {
+    if !p1.iter().chain(&p2).all(|v| v.is_finite()) {
+        return Err(CalibError::NotFinite {
+            what: "triangulation pixel".into(),
+            index: 0,
+        });
+    }
+    let mut a = DMatrix::zeros(4, 3);
+    let mut b = DVector::zeros(4);
+    for (c, (m, p)) in [(m1, p1), (m2, p2)].into_iter().enumerate() {
+        for (k, coord) in p.iter().enumerate() {
+            let row = 2 * c + k;
+            for j in 0..3 {
+                a[(row, j)] = coord * m[(2, j)] - m[(k, j)];
+            }
+            b[row] = m[(k, 3)] - coord * m[(2, 3)];
+        }
+    }
+    let svd = a.svd(true, true);
+    let s = &svd.singular_values;
+    if !(s.min() > 1e-12 * s.max()) {
+        return Err(CalibError::degenerate("the two rays are parallel"));
+    }
+    let x = svd
+        .solve(&b, 0.0)
+        .map_err(|_| CalibError::degenerate("the two rays are parallel"))?;
+    Ok(Vector3::new(x[0], x[1], x[2]))
+}
+
+/// A triangulated point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Triangulated {
+    /// The point in the cameras' world frame.
+    pub point: Vector3<f64>,
+    /// The linear (eq. 4-36) point it started from.
+    pub linear: Vector3<f64>,
+    /// Reprojection error in each camera, px (observed pixels).
+    pub residual_px: [f64; 2],
+    /// The same for the linear point.
+    pub linear_residual_px: [f64; 2],
+    /// Levenberg–Marquardt iterations.
+    pub iterations: usize,
+}
+
+fn reprojection(cams: [&Camera; 2], x: &Vector3<f64>, obs: [[f64; 2]; 2]) -> Option<[f64; 2]> {
+    let mut e = [0.0; 2];
+    for c in 0..2 {
+        let p = cams[c].project(x)?;
+        e[c] = (p[0] - obs[c][0]).hypot(p[1] - obs[c][1]);
+    }
+    Some(e)
+}
+
+/// Triangulates the observed (distorted) pixels `p1`, `p2` of two cameras
+/// in one world frame: linear from the undistorted pixels (eq. 4-36), then
+/// eq. 4-37's image distance minimised by Levenberg–Marquardt with the
+/// analytic 4×3 Jacobian (the book's Newton on eq. 4-38, E4.35) on the
+/// observed pixels through each camera's distortion.
+///
+/// # Errors
+/// Those of [`triangulate_linear`]; [`CalibError::Degenerate`] when a
+/// pixel cannot be undistorted or the point is behind a camera.
+pub fn triangulate(c1: &Camera, c2: &Camera, p1: [f64; 2], p2: [f64; 2]) -> Result<Triangulated> {
+    let ideal = |c: &Camera, p: [f64; 2]| -> Result<[f64; 2]> {
+        if !(p[0].is_finite() && p[1].is_finite()) {
+            return Err(CalibError::NotFinite {
+                what: "triangulation pixel".into(),
+                index: 0,
+            });
+        }
+        let [xd, yd] = c.intrinsics.to_normalised(p[0], p[1]);
+        let [x, y] = c
+            .distortion
+            .undistort(xd, yd)
+            .map_err(|e| CalibError::degenerate(format!("cannot undistort {p:?}: {e}")))?;
+        Ok([
+            c.intrinsics.fx * x + c.intrinsics.skew * y + c.intrinsics.cx,
+            c.intrinsics.fy * y + c.intrinsics.cy,
+        ])
+    };
+    let linear = triangulate_linear(
+        &projection_matrix(c1),
+        &projection_matrix(c2),
+        ideal(c1, p1)?,
+        ideal(c2, p2)?,
+    )?;
+    let obs = [p1, p2];
+    let behind = || CalibError::degenerate("the triangulated point is behind a camera");
+    let linear_residual_px = reprojection([c1, c2], &linear, obs).ok_or_else(behind)?;
+    let rots = [c1.pose.rotation(), c2.pose.rotation()];
+    let (x, report) = lm::minimise(
+        DVector::from_column_slice(linear.as_slice()),
+        |p| {
+            let x = Vector3::new(p[0], p[1], p[2]);
+            let mut r = DVector::zeros(4);
+            let mut j = DMatrix::zeros(4, 3);
+            for (c, cam) in [c1, c2].into_iter().enumerate() {
+                let pr = cam.project_with_rotation(&rots[c], &x)?;
+                let d = nalgebra::Matrix2x3::from_fn(|a, k| pr.d_t[a][k]) * rots[c];
+                for a in 0..2 {
+                    r[2 * c + a] = pr.pixel[a] - obs[c][a];
+                    for k in 0..3 {
+                        j[(2 * c + a, k)] = d[(a, k)];
+                    }
+                }
+            }
+            Some((r, j))
+        },
+        LmOptions {
+            max_iterations: 20,
+            ..LmOptions::default()
+        },
+    )
+    .ok_or_else(behind)?;
+    let point = Vector3::new(x[0], x[1], x[2]);
+    let residual_px = reprojection([c1, c2], &point, obs).ok_or_else(behind)?;
+    Ok(Triangulated {
+        point,
+        linear,
+        residual_px,
+        linear_residual_px,
+        iterations: report.iterations,
+    })
+}

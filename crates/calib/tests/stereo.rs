@@ -1,0 +1,339 @@
+//! Stereo (issue 4 item 7): relative pose from view pairs of a board seen
+//! by two known cameras, Bouguet's initial estimate from his 14 per-view
+//! poses, epipolar geometry, rectification, triangulation and bad input.
+
+use nalgebra::{Matrix3, Vector3};
+use std::path::PathBuf;
+use vbhas_calib::{
+    calibrate_stereo, epipolar_distance, rectification_map, rectify, rectify_point,
+    relative_pose_from_views, triangulate, CalibError, Camera, Distortion, Intrinsics, Pose,
+    StereoOptions,
+};
+
+/// Deterministic Gaussian noise (xorshift + Box–Muller).
+fn gauss(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    move || {
+        let (a, b) = (uniform(), uniform());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    }
+}
+
+/// Two cameras shaped like Bouguet's pair (640×480, f ≈ 535 px, some
+/// barrel distortion), the right one 100 mm to the side and turned 3°.
+fn rig() -> (Camera, Camera, Pose) {
+    let left = Camera {
+        intrinsics: Intrinsics {
+            fx: 533.0,
+            fy: 533.2,
+            cx: 341.6,
+            cy: 234.3,
+            skew: 0.0,
+        },
+        distortion: Distortion {
+            k1: -0.29,
+            k2: 0.11,
+            ..Distortion::NONE
+        },
+        pose: Pose::identity(),
+    };
+    let right = Camera {
+        intrinsics: Intrinsics {
+            fx: 537.0,
+            fy: 536.6,
+            cx: 326.5,
+            cy: 249.3,
+            skew: 0.0,
+        },
+        distortion: Distortion {
+            k1: -0.28,
+            k2: 0.09,
+            ..Distortion::NONE
+        },
+        pose: Pose::identity(),
+    };
+    let rel = Pose {
+        rvec: Vector3::new(0.01, -0.05, 0.004),
+        t: Vector3::new(-99.8, 1.1, 0.5),
+    };
+    (left, right, rel)
+}
+
+/// A 9×6 board of 30 mm squares seen in 12 poses, 450–650 mm away.
+#[allow(clippy::type_complexity)]
+fn board_views(
+    left: &Camera,
+    right: &Camera,
+    rel: &Pose,
+    noise_px: f64,
+) -> (
+    Vec<[f64; 2]>,
+    Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)>,
+    Vec<Pose>,
+) {
+    let model: Vec<[f64; 2]> = (0..6)
+        .flat_map(|j| (0..9).map(move |i| [30.0 * i as f64 - 120.0, 30.0 * j as f64 - 75.0]))
+        .collect();
+    let mut noise = gauss(0x57E2_E0C0_FFEE_0001);
+    let mut views = Vec::new();
+    let mut poses = Vec::new();
+    for v in 0..12 {
+        let a = v as f64;
+        let board = Pose {
+            rvec: Vector3::new(
+                0.4 * (0.9 * a).sin(),
+                0.35 * (1.3 * a + 0.5).cos(),
+                0.2 * (0.7 * a).sin(),
+            ),
+            t: Vector3::new(
+                50.0 + 25.0 * (1.1 * a).sin(),
+                15.0 * (0.8 * a).cos(),
+                550.0 + 100.0 * (0.6 * a).sin(),
+            ),
+        };
+        let r_right = rel.rotation() * board.rotation();
+        let right_pose = Pose::from_rotation(&r_right, rel.rotation() * board.t + rel.t);
+        let mut see = |cam: &Camera, pose: Pose| -> Vec<[f64; 2]> {
+            let c = Camera { pose, ..*cam };
+            model
+                .iter()
+                .map(|p| {
+                    let [u, v] = c.project(&Vector3::new(p[0], p[1], 0.0)).unwrap();
+                    assert!(
+                        (0.0..640.0).contains(&u) && (0.0..480.0).contains(&v),
+                        "{u} {v}"
+                    );
+                    [u + noise_px * noise(), v + noise_px * noise()]
+                })
+                .collect()
+        };
+        let pl = see(left, board);
+        let pr = see(right, right_pose);
+        views.push((pl, pr));
+        poses.push(board);
+    }
+    (model, views, poses)
+}
+
+fn rotation_error_deg(a: &Pose, b: &Pose) -> f64 {
+    let d = a.rotation() * b.rotation().transpose();
+    (((d.trace() - 1.0) / 2.0).clamp(-1.0, 1.0))
+        .acos()
+        .to_degrees()
+}
+
+#[test]
+fn synthetic_rig_relative_pose() {
+    let (left, right, rel) = rig();
+    for noise in [0.0, 0.2] {
+        let (model, views, _) = board_views(&left, &right, &rel, noise);
+        let r = calibrate_stereo(&left, &right, &model, &views, &StereoOptions::default()).unwrap();
+        let rot_deg = rotation_error_deg(&r.right_from_left, &rel);
+        let base_rel = (r.baseline() - rel.t.norm()).abs() / rel.t.norm();
+        let init_deg = rotation_error_deg(&r.initial, &rel);
+        eprintln!(
+            "noise {noise} px: rotation error {rot_deg:.2e}° (initial {init_deg:.2e}°), \
+             baseline {:.4} mm vs {:.4} ({:.2e} relative), T error {:.2e} mm, rms {:.4} px \
+             (left {:.4}, right {:.4}), {} iterations",
+            r.baseline(),
+            rel.t.norm(),
+            base_rel,
+            (r.right_from_left.t - rel.t).norm(),
+            r.rms_px,
+            r.rms_left_px,
+            r.rms_right_px,
+            r.iterations
+        );
+        assert!(rot_deg < 0.05, "rotation error {rot_deg}°");
+        assert!(base_rel < 1e-3, "baseline error {base_rel}");
+        if noise == 0.0 {
+            assert!(rot_deg < 1e-7 && base_rel < 1e-9, "{rot_deg} {base_rel}");
+            assert!(r.rms_px < 1e-8, "rms {}", r.rms_px);
+        }
+    }
+}
+
+/// The 14 board→camera poses of one camera in Bouguet's summary (4×4
+/// matrices after `extrinsics:`).
+fn bouguet_poses(side: &str) -> Vec<Pose> {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fixtures/calib/bouguet")
+        .join(format!("{side}_summary.txt"));
+    let text = std::fs::read_to_string(path).unwrap();
+    let body = text.split("extrinsics:").nth(1).unwrap();
+    body.split("i=")
+        .skip(1)
+        .map(|block| {
+            let nums: Vec<f64> = block
+                .split(|c: char| c.is_whitespace() || c == '[' || c == ']')
+                .skip(2) // the view index
+                .filter(|s| !s.is_empty())
+                .map(|s| s.parse().unwrap())
+                .collect();
+            assert_eq!(nums.len(), 16, "{block}");
+            let r = Matrix3::from_fn(|i, j| nums[4 * i + j]);
+            Pose::from_rotation(&r, Vector3::new(nums[3], nums[7], nums[11]))
+        })
+        .collect()
+}
+
+#[test]
+fn bouguet_initial_relative_pose_from_his_views() {
+    let (l, r) = (bouguet_poses("left"), bouguet_poses("right"));
+    assert_eq!((l.len(), r.len()), (14, 14));
+    let rel = relative_pose_from_views(&l, &r).unwrap();
+    // His go_calib_stereo.m: om = 0.00611, 0.00489, −0.00359; T = −99.84929, 0.82221, 0.43647.
+    let want = Vector3::new(-99.84929, 0.82221, 0.43647);
+    let d = rel.t - want;
+    eprintln!(
+        "Bouguet initial: T {:?} mm, Δ {:?} (|Δ| {:.2e} mm); om {:?}",
+        rel.t.as_slice(),
+        d.as_slice(),
+        d.norm(),
+        rel.rvec.as_slice()
+    );
+    assert!(d.amax() < 0.01, "ΔT {d:?} mm");
+    assert!((rel.rvec.x - 0.00611).abs() < 1e-4 && (rel.rvec.z + 0.00359).abs() < 1e-4);
+}
+
+#[test]
+fn epipolar_geometry_rectification_and_triangulation() {
+    let (left, right, rel) = rig();
+    let (model, views, boards) = board_views(&left, &right, &rel, 0.0);
+    let r = calibrate_stereo(&left, &right, &model, &views, &StereoOptions::default()).unwrap();
+    let rect = rectify(&left.intrinsics, &right.intrinsics, &r.right_from_left).unwrap();
+    let ideal = |c: &Camera, p: [f64; 2]| {
+        let [xd, yd] = c.intrinsics.to_normalised(p[0], p[1]);
+        let [x, y] = c.distortion.undistort(xd, yd).unwrap();
+        c.intrinsics.to_pixel(x, y)
+    };
+    let right_cam = Camera {
+        pose: r.right_from_left,
+        ..right
+    };
+    let (mut worst_epi, mut worst_row, mut worst_3d, mut worst_res) =
+        (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+    for (v, (pl, pr)) in views.iter().enumerate() {
+        for (k, (a, b)) in pl.iter().zip(pr).enumerate() {
+            // Epipolar distance on undistorted pixels.
+            worst_epi = worst_epi.max(epipolar_distance(
+                &r.fundamental,
+                ideal(&left, *a),
+                ideal(&right, *b),
+            ));
+            // Rectified rows agree.
+            let ra = rectify_point(&left, &rect.r_left, &rect.k, *a).unwrap();
+            let rb = rectify_point(&right, &rect.r_right, &rect.k, *b).unwrap();
+            worst_row = worst_row.max((ra[1] - rb[1]).abs());
+            // Triangulation in the left camera's frame.
+            let t = triangulate(&left, &right_cam, *a, *b).unwrap();
+            let truth = boards[v].transform(&Vector3::new(model[k][0], model[k][1], 0.0));
+            worst_3d = worst_3d.max((t.point - truth).norm());
+            worst_res = worst_res.max(t.residual_px[0].max(t.residual_px[1]));
+        }
+    }
+    eprintln!(
+        "noise-free: epipolar {worst_epi:.2e} px, rectified rows {worst_row:.2e} px, \
+         3D {worst_3d:.2e} mm, reprojection {worst_res:.2e} px"
+    );
+    assert!(
+        worst_epi < 1e-6 && worst_row < 1e-6,
+        "{worst_epi} {worst_row}"
+    );
+    assert!(
+        worst_3d < 1e-6 && worst_res < 1e-9,
+        "{worst_3d} {worst_res}"
+    );
+    // The rectification map sends rectified pixels to where rectify_point
+    // sends them back from.
+    let map = rectification_map(&left, &rect.r_left, &rect.k, [640, 480]);
+    assert_eq!(map.map_x.len(), 640 * 480);
+    let (u, v) = (400usize, 200usize);
+    let src = [
+        f64::from(map.map_x[v * 640 + u]),
+        f64::from(map.map_y[v * 640 + u]),
+    ];
+    let back = rectify_point(&left, &rect.r_left, &rect.k, src).unwrap();
+    assert!(
+        (back[0] - u as f64).hypot(back[1] - v as f64) < 1e-3,
+        "{back:?}"
+    );
+    // Both rectified projection matrices share K; the right one is offset along x.
+    assert!(rect.p_right[(1, 3)].abs() < 1e-9 && rect.p_right[(0, 3)].abs() > 1.0);
+
+    // With 0.5 px noise the refined point reprojects no worse than the linear one.
+    let mut noise = gauss(7);
+    let mut better = 0;
+    let mut n = 0;
+    for (pl, pr) in &views {
+        for (a, b) in pl.iter().zip(pr) {
+            let a = [a[0] + 0.5 * noise(), a[1] + 0.5 * noise()];
+            let b = [b[0] + 0.5 * noise(), b[1] + 0.5 * noise()];
+            let t = triangulate(&left, &right_cam, a, b).unwrap();
+            let refined = t.residual_px[0].powi(2) + t.residual_px[1].powi(2);
+            let linear = t.linear_residual_px[0].powi(2) + t.linear_residual_px[1].powi(2);
+            better += usize::from(refined <= linear + 1e-12);
+            n += 1;
+        }
+    }
+    assert_eq!(better, n, "refined ≤ linear for {better} of {n} points");
+}
+
+#[test]
+fn stereo_bad_input_is_refused() {
+    let (left, right, rel) = rig();
+    let (model, views, _) = board_views(&left, &right, &rel, 0.0);
+    let o = StereoOptions::default();
+    let e = calibrate_stereo(&left, &right, &model, &[], &o).unwrap_err();
+    assert!(matches!(e, CalibError::TooFewViews { .. }), "{e}");
+    let mut short = views.clone();
+    short[3].1.pop();
+    let e = calibrate_stereo(&left, &right, &model, &short, &o).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "view 3: 53 image points, but the model has 54"
+    );
+    let mut nan = views.clone();
+    nan[2].0[5][0] = f64::NAN;
+    let e = calibrate_stereo(&left, &right, &model, &nan, &o).unwrap_err();
+    assert!(e.to_string().contains("view 2 left point 5"), "{e}");
+    let e = calibrate_stereo(&left, &right, &model[..3], &views, &o).unwrap_err();
+    assert!(matches!(e, CalibError::TooFewPoints { .. }), "{e}");
+    // A collinear model.
+    let line: Vec<[f64; 2]> = (0..54).map(|i| [i as f64, 0.0]).collect();
+    let e = calibrate_stereo(&left, &right, &line, &views, &o).unwrap_err();
+    assert!(matches!(e, CalibError::Degenerate { .. }), "{e}");
+    // A view seen edge-on: its image points all on one line.
+    let mut edge = views.clone();
+    edge[0].0 = (0..54).map(|i| [100.0 + i as f64, 240.0]).collect();
+    let e = calibrate_stereo(&left, &right, &model, &edge, &o).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("view 0: the left image points are collinear"),
+        "{e}"
+    );
+    // Mismatched pose lists, and a refinement that cannot converge in its budget.
+    let e = relative_pose_from_views(&[Pose::identity()], &[]).unwrap_err();
+    assert!(
+        e.to_string().contains("1 left views but 0 right views"),
+        "{e}"
+    );
+    let tight = StereoOptions {
+        lm: vbhas_calib::lm::LmOptions {
+            max_iterations: 1,
+            ..Default::default()
+        },
+    };
+    let (_, noisy, _) = board_views(&left, &right, &rel, 0.3);
+    let e = calibrate_stereo(&left, &right, &model, &noisy, &tight).unwrap_err();
+    assert!(matches!(e, CalibError::Diverged { .. }), "{e}");
+    // Triangulating parallel rays.
+    let e = triangulate(&left, &left, [300.0, 200.0], [300.0, 200.0]).unwrap_err();
+    assert!(matches!(e, CalibError::Degenerate { .. }), "{e}");
+}
