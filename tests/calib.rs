@@ -287,3 +287,246 @@ fn calib_tsai_refuses_bad_input() {
     );
     assert!(!out.exists(), "a failed run leaves no file");
 }
+
+/// Two Bouguet-like cameras, the right 100 mm to the side and turned 3°,
+/// and 8 views of a 9×6 board of 30 mm squares: planar_views documents
+/// (mm) and camera documents with identity poses.
+fn stereo_fixture(dir: &Path) -> [PathBuf; 4] {
+    use vbhas_calib::{Camera, Distortion, Intrinsics, Pose};
+    let cam = |fx: f64, cx: f64, k1: f64| Camera {
+        intrinsics: Intrinsics {
+            fx,
+            fy: fx,
+            cx,
+            cy: 240.0,
+            skew: 0.0,
+        },
+        distortion: Distortion {
+            k1,
+            ..Distortion::NONE
+        },
+        pose: Pose::identity(),
+    };
+    let (left, right) = (cam(533.0, 341.6, -0.2), cam(537.0, 326.5, -0.25));
+    let rel = Pose {
+        rvec: [0.01, -0.05, 0.004].into(),
+        t: [-99.8, 1.1, 0.5].into(),
+    };
+    let model: Vec<[f64; 2]> = (0..6)
+        .flat_map(|j| (0..9).map(move |i| [30.0 * i as f64 - 120.0, 30.0 * j as f64 - 75.0]))
+        .collect();
+    let (mut vl, mut vr) = (Vec::new(), Vec::new());
+    for v in 0..8 {
+        let a = v as f64;
+        let board = Pose {
+            rvec: [
+                0.4 * (0.9 * a).sin(),
+                0.35 * (1.3 * a + 0.5).cos(),
+                0.2 * a.sin(),
+            ]
+            .into(),
+            t: [50.0 + 25.0 * (1.1 * a).sin(), 15.0 * (0.8 * a).cos(), 600.0].into(),
+        };
+        let r_right = rel.rotation() * board.rotation();
+        let right_pose = Pose::from_rotation(&r_right, rel.rotation() * board.t + rel.t);
+        let see = |c: &Camera, pose: Pose| -> Vec<[f64; 2]> {
+            let c = Camera { pose, ..*c };
+            model
+                .iter()
+                .map(|p| c.project(&[p[0], p[1], 0.0].into()).unwrap())
+                .collect()
+        };
+        vl.push(see(&left, board));
+        vr.push(see(&right, right_pose));
+    }
+    let paths = ["left.json", "right.json", "lv.json", "rv.json"].map(|n| dir.join(n));
+    for (path, cam) in paths[..2].iter().zip([left, right]) {
+        let doc = CameraDocument::from_camera(&cam, Some([640, 480]));
+        std::fs::write(path, doc.to_json().unwrap()).unwrap();
+    }
+    for (path, views) in paths[2..].iter().zip([vl, vr]) {
+        let doc = PlanarViews {
+            model: model.clone(),
+            views,
+        };
+        std::fs::write(path, doc.to_json().unwrap()).unwrap();
+    }
+    paths
+}
+
+#[test]
+fn calib_stereo_writes_the_rig_of_a_synthetic_pair() {
+    let dir = scratch();
+    let [l, r, lv, rv] = stereo_fixture(dir.path());
+    let out = dir.path().join("rig.json");
+    let run = vbhas()
+        .args(["calib", "stereo", "--unit", "mm", "--json", "--left"])
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("--points-left")
+        .arg(&lv)
+        .arg("--points-right")
+        .arg(&rv)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    assert!(stderr.contains("stereo: 8 view pairs"), "{stderr}");
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["refined"], true);
+    assert!(report["rms_px"].as_f64().unwrap() < 1e-6, "{report}");
+    let t: Vec<f64> = report["t"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    for (got, want) in t.iter().zip([-99.8, 1.1, 0.5]) {
+        assert!((got - want).abs() < 1e-6, "t {t:?} mm");
+    }
+    assert!((report["baseline_m"].as_f64().unwrap() - 0.0998073).abs() < 1e-6);
+    let rig = vbhas_calib::RigDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    let cams = rig.cameras().unwrap();
+    assert_eq!((cams[0].0, cams[1].0), ("left", "right"));
+    assert_eq!(cams[0].1.pose.t.norm(), 0.0);
+    assert!(
+        (cams[1].1.pose.t.x + 0.0998).abs() < 1e-9,
+        "{:?}",
+        cams[1].1.pose.t
+    );
+    assert!((cams[1].1.pose.rvec.y + 0.05).abs() < 1e-9);
+}
+
+/// Bouguet's 14 per-view poses of each camera, as camera documents whose
+/// `views` hold them (t in metres; K from his summary, no distortion).
+fn bouguet_camera(side: &str, dir: &Path) -> PathBuf {
+    let text =
+        std::fs::read_to_string(fixture(&format!("calib/bouguet/{side}_summary.txt"))).unwrap();
+    let nums = |s: &str| -> Vec<f64> {
+        s.split(|c: char| c.is_whitespace() || c == '[' || c == ']')
+            .filter_map(|t| t.parse().ok())
+            .collect()
+    };
+    let (head, body) = text.split_once("extrinsics:").unwrap();
+    let k = nums(head.split("intrinsics:").nth(1).unwrap());
+    let views: Vec<vbhas_calib::ViewReport> = body
+        .split("i=")
+        .skip(1)
+        .map(|b| {
+            let n = nums(b);
+            let m = &n[1..];
+            vbhas_calib::ViewReport {
+                rms_px: 0.0,
+                points: 54,
+                r: [0, 1, 2].map(|i| [0, 1, 2].map(|j| m[4 * i + j])),
+                t: [m[3] / 1000.0, m[7] / 1000.0, m[11] / 1000.0],
+            }
+        })
+        .collect();
+    let json = serde_json::json!({
+        "vbhas": "camera", "version": 1, "image_size": [640, 480],
+        "k": [[k[0], k[1], k[2]], [k[3], k[4], k[5]], [k[6], k[7], k[8]]],
+        "dist": [0.0, 0.0, 0.0, 0.0, 0.0],
+        "R": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]], "t": [0.0, 0.0, 0.0],
+        "views": views,
+    });
+    let path = dir.join(format!("{side}.json"));
+    std::fs::write(&path, serde_json::to_string(&json).unwrap()).unwrap();
+    path
+}
+
+#[test]
+fn calib_stereo_from_bouguet_views_reproduces_his_initial_estimate() {
+    let dir = scratch();
+    let (l, r) = (
+        bouguet_camera("left", dir.path()),
+        bouguet_camera("right", dir.path()),
+    );
+    let out = dir.path().join("rig.json");
+    let run = vbhas()
+        .args(["calib", "stereo", "--json", "--left"])
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["refined"], false);
+    assert_eq!(report["views"], 14);
+    let t_mm: Vec<f64> = report["t_m"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap() * 1000.0)
+        .collect();
+    for (got, want) in t_mm.iter().zip([-99.84929, 0.82221, 0.43647]) {
+        assert!((got - want).abs() < 0.01, "T {t_mm:?} mm");
+    }
+}
+
+#[test]
+fn calib_stereo_refuses_bad_input() {
+    let dir = scratch();
+    let [l, r, lv, rv] = stereo_fixture(dir.path());
+    let out = dir.path().join("rig.json");
+    let cmd = |lv: &Path, rv: &Path| {
+        let mut c = vbhas();
+        c.args(["calib", "stereo", "--unit", "mm", "--left"])
+            .arg(&l)
+            .arg("--right")
+            .arg(&r)
+            .arg("--points-left")
+            .arg(lv)
+            .arg("--points-right")
+            .arg(rv)
+            .arg("-o")
+            .arg(&out);
+        c
+    };
+    // Different numbers of views.
+    let mut doc = PlanarViews::from_json(&std::fs::read(&rv).unwrap()).unwrap();
+    doc.views.pop();
+    let fewer = dir.path().join("fewer.json");
+    std::fs::write(&fewer, doc.to_json().unwrap()).unwrap();
+    fails_with(&mut cmd(&lv, &fewer), "has 8 views but");
+    // A view with a point missing.
+    let mut doc = PlanarViews::from_json(&std::fs::read(&rv).unwrap()).unwrap();
+    doc.views[2].pop();
+    let short = dir.path().join("short.json");
+    std::fs::write(&short, doc.to_json().unwrap()).unwrap();
+    fails_with(
+        &mut cmd(&lv, &short),
+        "view 2: 53 image points, but the model has 54",
+    );
+    // An edge-on view.
+    let mut doc = PlanarViews::from_json(&std::fs::read(&lv).unwrap()).unwrap();
+    doc.views[1] = (0..54).map(|i| [100.0 + i as f64, 200.0]).collect();
+    let edge = dir.path().join("edge.json");
+    std::fs::write(&edge, doc.to_json().unwrap()).unwrap();
+    fails_with(
+        &mut cmd(&edge, &rv),
+        "view 1: the left image points are collinear",
+    );
+    // Poses-only mode without per-view poses is bad usage.
+    let run = vbhas()
+        .args(["calib", "stereo", "--left"])
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(!out.exists(), "a failed run leaves no file");
+}

@@ -29,7 +29,7 @@ use crate::lm::{self, LmOptions};
 use crate::zhang::pose_from_homography;
 use crate::{
     d_rotate_d_vector, homography, rotation_from_vector, skew_matrix, vector_from_rotation,
-    CalibError, Camera, Intrinsics, Pose, Result,
+    CalibError, Camera, CameraDocument, Intrinsics, Pose, Result,
 };
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
 
@@ -93,6 +93,15 @@ pub fn relative_pose_from_views(left: &[Pose], right: &[Pose]) -> Result<Pose> {
         rvec: med(&oms),
         t: med(&ts),
     })
+}
+
+/// The board→camera poses of a `camera` document's calibration views
+/// (`views`, as Zhang's calibration records them; t in metres).
+pub fn view_poses(doc: &CameraDocument) -> Vec<Pose> {
+    doc.views
+        .iter()
+        .map(|v| Pose::from_rotation(&Matrix3::from_fn(|i, j| v.r[i][j]), Vector3::from(v.t)))
+        .collect()
 }
 
 /// Stereo calibration settings.

@@ -4,6 +4,8 @@
 //! correspondences (Zhang's text files or a `planar_views` document) and
 //! writes a `camera` document. `vbhas calib tsai` runs Tsai's calibration
 //! (book 4.3) on one view of a target given as an `X,Y,Z,u,v` CSV.
+//! `vbhas calib stereo` finds the relative pose of two calibrated cameras
+//! and writes a `rig` document.
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -30,6 +32,7 @@ pub struct Args {
 pub enum Command {
     Plane(PlaneArgs),
     Tsai(TsaiArgs),
+    Stereo(StereoArgs),
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -121,6 +124,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Plane(a) => plane(a),
         Command::Tsai(a) => tsai(a),
+        Command::Stereo(a) => stereo(a),
     }
 }
 
@@ -531,6 +535,276 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
             stages: result.stages.iter().map(stage_report).collect(),
             iterations: result.iterations,
             converged: result.converged,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The relative pose of two calibrated cameras (book 4.3.3; Bouguet's
+/// stereo calibration): the right camera's pose in the left camera's frame.
+///
+/// With --points-left and --points-right (planar_views documents of the
+/// same target, view i of one paired with view i of the other), each
+/// camera's board pose per view is found with its own K and distortion,
+/// the median of the per-view relative poses starts (Bouguet's initial
+/// estimate), and Levenberg–Marquardt refines the relative pose with one
+/// board pose per pair on the reprojection error of both cameras. Without
+/// points, the per-view poses recorded in the two camera documents
+/// ("views", as `vbhas calib plane` writes them) give the initial estimate
+/// only. Writes a rig document: the left camera at the origin, the right
+/// one at the relative pose (t in metres); the report adds the essential
+/// and fundamental matrices and the rectification.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib stereo --left left.json --right right.json --points-left lv.json \
+    --points-right rv.json --unit mm -o rig.json --json | jq .baseline\n  \
+    vbhas calib stereo --left left.json --right right.json -o rig.json")]
+pub struct StereoArgs {
+    /// The left camera document (K and distortion; its views for the poses-only mode).
+    #[arg(long, value_name = "FILE.json")]
+    pub left: PathBuf,
+    /// The right camera document.
+    #[arg(long, value_name = "FILE.json")]
+    pub right: PathBuf,
+    /// planar_views document of the left images.
+    #[arg(long, value_name = "FILE.json", requires = "points_right")]
+    pub points_left: Option<PathBuf>,
+    /// planar_views document of the right images, same model and view order.
+    #[arg(long, value_name = "FILE.json", requires = "points_left")]
+    pub points_right: Option<PathBuf>,
+    /// Length unit of the target points (m, mm, in…); the rig's t is in metres.
+    #[arg(long, value_name = "UNIT", default_value = "m")]
+    pub unit: Unit,
+    /// Names of the two cameras in the rig.
+    #[arg(long, value_name = "A,B", default_value = "left,right")]
+    pub names: String,
+    /// Rig document output (written atomically); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print a JSON report on stdout; needs -o for the rig document.
+    #[arg(long, requires = "output")]
+    pub json: bool,
+}
+
+/// The `--json` report of `calib stereo`; field names are part of the interface.
+#[derive(Serialize)]
+struct StereoReport {
+    method: &'static str,
+    /// True when the joint refinement ran (points given).
+    refined: bool,
+    /// Right from left rotation vector, radians.
+    om: [f64; 3],
+    #[serde(rename = "R")]
+    r: [[f64; 3]; 3],
+    /// Right from left translation, target units (metres without points).
+    t: [f64; 3],
+    t_m: [f64; 3],
+    baseline: f64,
+    baseline_m: f64,
+    rotation_deg: f64,
+    initial_om: [f64; 3],
+    initial_t: [f64; 3],
+    /// `[T]×·R`, T in metres.
+    essential: [[f64; 3]; 3],
+    /// On undistorted pixels, unit Frobenius norm.
+    fundamental: [[f64; 3]; 3],
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rms_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rms_left_px: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rms_right_px: Option<f64>,
+    views: usize,
+    iterations: usize,
+    converged: bool,
+    rectification: RectificationReport,
+}
+
+#[derive(Serialize)]
+struct RectificationReport {
+    r_left: [[f64; 3]; 3],
+    r_right: [[f64; 3]; 3],
+    /// Common `[fx, fy, cx, cy]` of both rectified images.
+    k: [f64; 4],
+}
+
+fn rows3(m: &impl std::ops::Index<(usize, usize), Output = f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|r| [0, 1, 2].map(|c| m[(r, c)]))
+}
+
+fn read_camera(path: &Path) -> anyhow::Result<CameraDocument> {
+    let bytes = crate::io::read_file(path)?;
+    Ok(CameraDocument::from_json(&bytes).map_err(|e| CalibError::from(e).in_file(path))?)
+}
+
+fn read_views(path: &Path) -> anyhow::Result<PlanarViews> {
+    let bytes = crate::io::read_file(path)?;
+    Ok(PlanarViews::from_json(&bytes).map_err(|e| e.in_file(path))?)
+}
+
+fn stereo(args: StereoArgs) -> anyhow::Result<()> {
+    use vbhas_calib::{
+        calibrate_stereo, essential_matrix, fundamental_matrix, rectify, relative_pose_from_views,
+        NamedCamera, Pose, RigDocument, StereoOptions,
+    };
+    let output = Output::from_arg(args.output.as_deref());
+    let (name_l, name_r) = match args.names.split_once(',') {
+        Some((a, b)) if !a.trim().is_empty() && !b.trim().is_empty() && a.trim() != b.trim() => {
+            (a.trim().to_string(), b.trim().to_string())
+        }
+        _ => return Err(usage("--names needs two different names A,B")),
+    };
+    let doc_l = read_camera(&args.left)?;
+    let doc_r = read_camera(&args.right)?;
+    let cam_l = doc_l
+        .camera()
+        .map_err(|e| CalibError::from(e).in_file(&args.left))?;
+    let cam_r = doc_r
+        .camera()
+        .map_err(|e| CalibError::from(e).in_file(&args.right))?;
+    let scale = args.unit.metres();
+    // (relative pose in target units, metres per unit, refined result)
+    let (rel, initial, per_metre, result) = match (&args.points_left, &args.points_right) {
+        (Some(pl), Some(pr)) => {
+            let vl = read_views(pl)?;
+            let vr = read_views(pr)?;
+            if vl.model != vr.model {
+                return Err(anyhow::anyhow!(
+                    "{} and {}: the two documents describe different targets (their models differ)",
+                    pl.display(),
+                    pr.display()
+                ));
+            }
+            if vl.views.len() != vr.views.len() {
+                return Err(anyhow::anyhow!(
+                    "{} has {} views but {} has {}: views are paired by their order",
+                    pl.display(),
+                    vl.views.len(),
+                    pr.display(),
+                    vr.views.len()
+                ));
+            }
+            let pairs: Vec<_> = vl.views.into_iter().zip(vr.views).collect();
+            let r = calibrate_stereo(&cam_l, &cam_r, &vl.model, &pairs, &StereoOptions::default())?;
+            (r.right_from_left, r.initial, scale, Some(r))
+        }
+        _ => {
+            let poses = vbhas_calib::view_poses;
+            let (pl, pr) = (poses(&doc_l), poses(&doc_r));
+            if pl.is_empty() || pr.is_empty() {
+                return Err(usage(
+                    "without --points-left/--points-right both camera documents need their \
+                     per-view poses (\"views\")",
+                ));
+            }
+            if pl.len() != pr.len() {
+                return Err(anyhow::anyhow!(
+                    "{} has {} views but {} has {}: views are paired by their order",
+                    args.left.display(),
+                    pl.len(),
+                    args.right.display(),
+                    pr.len()
+                ));
+            }
+            let rel = relative_pose_from_views(&pl, &pr)?;
+            (rel, rel, 1.0, None)
+        }
+    };
+    let rel_m = Pose {
+        rvec: rel.rvec,
+        t: rel.t * per_metre,
+    };
+    let fundamental = fundamental_matrix(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
+    let rect = rectify(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
+    let mut left_doc = CameraDocument::from_camera(
+        &vbhas_calib::Camera {
+            pose: Pose::identity(),
+            ..cam_l
+        },
+        doc_l.image_size,
+    );
+    let mut right_doc = CameraDocument::from_camera(
+        &vbhas_calib::Camera {
+            pose: rel_m,
+            ..cam_r
+        },
+        doc_r.image_size,
+    );
+    if let Some(r) = &result {
+        left_doc.rms_px = Some(r.rms_left_px);
+        right_doc.rms_px = Some(r.rms_right_px);
+    }
+    let rig = RigDocument {
+        cameras: vec![
+            NamedCamera {
+                name: name_l,
+                camera: left_doc,
+            },
+            NamedCamera {
+                name: name_r,
+                camera: right_doc,
+            },
+        ],
+    };
+    let angle_deg = rel.rvec.norm().to_degrees();
+    if !crate::msg::quiet() {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "stereo: {}",
+            match &result {
+                Some(r) => format!(
+                    "{} view pairs, {} iterations, rms {:.4} px (left {:.4}, right {:.4})",
+                    r.board_poses.len(),
+                    r.iterations,
+                    r.rms_px,
+                    r.rms_left_px,
+                    r.rms_right_px
+                ),
+                None => "initial estimate from the documents' per-view poses".into(),
+            }
+        );
+        let _ =
+            writeln!(
+            s,
+            "  om {:.6} {:.6} {:.6} rad ({angle_deg:.4} deg)  T {:.6} {:.6} {:.6}  baseline {:.6}",
+            rel.rvec.x, rel.rvec.y, rel.rvec.z, rel.t.x, rel.t.y, rel.t.z, rel.t.norm()
+        );
+        let _ = std::io::stderr().write_all(s.as_bytes());
+    }
+    output.write(rig.to_json()?.as_bytes())?;
+    if args.json {
+        let k = rect.k;
+        let report = StereoReport {
+            method: "stereo",
+            refined: result.is_some(),
+            om: rel.rvec.into(),
+            r: rows3(&rel.rotation()),
+            t: rel.t.into(),
+            t_m: rel_m.t.into(),
+            baseline: rel.t.norm(),
+            baseline_m: rel_m.t.norm(),
+            rotation_deg: angle_deg,
+            initial_om: initial.rvec.into(),
+            initial_t: initial.t.into(),
+            essential: rows3(&essential_matrix(&rel_m)),
+            fundamental: rows3(&fundamental),
+            rms_px: result.as_ref().map(|r| r.rms_px),
+            rms_left_px: result.as_ref().map(|r| r.rms_left_px),
+            rms_right_px: result.as_ref().map(|r| r.rms_right_px),
+            views: result
+                .as_ref()
+                .map_or(doc_l.views.len(), |r| r.board_poses.len()),
+            iterations: result.as_ref().map_or(0, |r| r.iterations),
+            converged: result.as_ref().is_none_or(|r| r.converged),
+            rectification: RectificationReport {
+                r_left: rows3(&rect.r_left),
+                r_right: rows3(&rect.r_right),
+                k: [k.fx, k.fy, k.cx, k.cy],
+            },
         };
         let mut text = serde_json::to_string_pretty(&report)?;
         text.push('\n');
