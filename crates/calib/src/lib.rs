@@ -62,12 +62,12 @@ pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
     projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,
     triangulate, triangulate_linear, view_poses, Rectification, RectificationMap, StereoOptions,
-    StereoResult, Triangulated,
+    StereoResult, Triangulated, ViewPair,
 };
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{
     calibrate_tsai, parse_tsai_points, tsai_errors, Planarity, TsaiErrors, TsaiObjective,
-    TsaiOptions, TsaiResult, TsaiStage,
+    TsaiOptions, TsaiPoints, TsaiResult, TsaiStage,
 };
 pub use vbhas_motion::camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,

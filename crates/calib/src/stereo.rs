@@ -104,6 +104,10 @@ pub fn view_poses(doc: &CameraDocument) -> Vec<Pose> {
         .collect()
 }
 
+/// One view pair of the target: its points in the left and in the right
+/// image, pixels, in the model's order.
+pub type ViewPair = (Vec<[f64; 2]>, Vec<[f64; 2]>);
+
 /// Stereo calibration settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StereoOptions {
@@ -170,7 +174,7 @@ pub(crate) fn collinear(points: &[[f64; 2]]) -> Option<bool> {
         syy += dy * dy;
     }
     let tr = sxx + syy;
-    if !(tr > 0.0) {
+    if tr.is_nan() || tr <= 0.0 {
         return None;
     }
     Some(sxx * syy - sxy * sxy <= 1e-12 * tr * tr)
@@ -251,7 +255,7 @@ fn stereo_residuals(
     left: &Camera,
     right: &Camera,
     model: &[Vector3<f64>],
-    views: &[(Vec<[f64; 2]>, Vec<[f64; 2]>)],
+    views: &[ViewPair],
     p: &DVector<f64>,
 ) -> Option<(DVector<f64>, DMatrix<f64>)> {
     let n = p.len();
@@ -326,7 +330,7 @@ pub fn calibrate_stereo(
     left: &Camera,
     right: &Camera,
     model: &[[f64; 2]],
-    views: &[(Vec<[f64; 2]>, Vec<[f64; 2]>)],
+    views: &[ViewPair],
     options: &StereoOptions,
 ) -> Result<StereoResult> {
     if views.is_empty() {
@@ -546,7 +550,7 @@ pub fn rectify(
     right_from_left: &Pose,
 ) -> Result<Rectification> {
     let t = right_from_left.t;
-    if !(t.norm() > 0.0) {
+    if t.norm().is_nan() || t.norm() <= 0.0 {
         return Err(CalibError::invalid(
             "rectification needs a non-zero baseline",
         ));
@@ -721,7 +725,7 @@ pub fn triangulate_linear(
     }
     let svd = a.svd(true, true);
     let s = &svd.singular_values;
-    if !(s.min() > 1e-12 * s.max()) {
+    if s.min().is_nan() || s.min() <= 1e-12 * s.max() {
         return Err(CalibError::degenerate("the two rays are parallel"));
     }
     let x = svd

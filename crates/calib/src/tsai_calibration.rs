@@ -162,6 +162,15 @@ pub struct TsaiResult {
     pub converged: bool,
 }
 
+/// One view of a calibration target: target points and their pixels.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct TsaiPoints {
+    /// Target points (X, Y, Z), in the file's unit.
+    pub world: Vec<Vector3<f64>>,
+    /// Observed pixels (u, v), same order.
+    pub image: Vec<[f64; 2]>,
+}
+
 /// Reads a Tsai point file: a CSV header naming the columns `X,Y,Z,u,v`
 /// (in that order, any case), then one point per line (target X, Y, Z in
 /// its unit, then the pixel u, v). Blank lines and lines starting with `#`
@@ -170,7 +179,7 @@ pub struct TsaiResult {
 /// # Errors
 /// [`CalibError::Syntax`] with line and column for a wrong header, a wrong
 /// number of fields or a field that is not a finite number.
-pub fn parse_tsai_points(text: &str) -> Result<(Vec<Vector3<f64>>, Vec<[f64; 2]>)> {
+pub fn parse_tsai_points(text: &str) -> Result<TsaiPoints> {
     let mut world = Vec::new();
     let mut image = Vec::new();
     let mut header = false;
@@ -225,7 +234,7 @@ pub fn parse_tsai_points(text: &str) -> Result<(Vec<Vector3<f64>>, Vec<[f64; 2]>
             message: "expected the header X,Y,Z,u,v, found an empty file".into(),
         });
     }
-    Ok((world, image))
+    Ok(TsaiPoints { world, image })
 }
 
 // Parameter layout of the nonlinear stages.
@@ -392,7 +401,7 @@ fn stage(
 /// columns are dependent (relative singular value below `1e-10`).
 fn least_squares(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<DVector<f64>> {
     let norms: Vec<f64> = a.column_iter().map(|c| c.norm()).collect();
-    if norms.iter().any(|&n| !(n > 0.0)) {
+    if norms.iter().any(|&n| n.is_nan() || n <= 0.0) {
         return None;
     }
     let mut scaled = a.clone();
@@ -625,7 +634,7 @@ fn linear(
             den += y * y;
         }
         f = num / den;
-        if !(f > 0.0) {
+        if f.is_nan() || f <= 0.0 {
             return Err(CalibError::degenerate(
                 "no positive focal length fits the target in front of the camera",
             ));
@@ -676,11 +685,14 @@ fn check_input(
     }
     let s = options.sensor;
     let [cx, cy] = options.image_centre;
-    if !(s.dx > 0.0 && s.dy > 0.0 && s.ncx > 0.0 && s.nfx > 0.0)
-        || ![s.dx, s.dy, s.ncx, s.nfx, cx, cy]
+    let sensor_ok = s.dx > 0.0
+        && s.dy > 0.0
+        && s.ncx > 0.0
+        && s.nfx > 0.0
+        && [s.dx, s.dy, s.ncx, s.nfx, cx, cy]
             .iter()
-            .all(|v| v.is_finite())
-    {
+            .all(|v| v.is_finite());
+    if !sensor_ok {
         return Err(CalibError::invalid(
             "Tsai calibration needs positive, finite sensor constants and a finite image centre",
         ));
@@ -706,7 +718,7 @@ fn check_input(
         .collect();
     eig.sort_by(|a, b| b.total_cmp(a));
     let extent = eig[0].sqrt();
-    if !(extent > 0.0) {
+    if extent.is_nan() || extent <= 0.0 {
         return Err(CalibError::degenerate("all target points coincide"));
     }
     if eig[1].sqrt() < 1e-9 * extent {

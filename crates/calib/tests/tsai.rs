@@ -267,7 +267,7 @@ fn tsai_bailus_real_target_beats_the_peer() {
     let mut centres = Vec::new();
     for (side, peer_px) in [("left", 2.51), ("right", 3.58)] {
         let text = std::fs::read_to_string(fixture(&format!("{side}.csv"))).unwrap();
-        let (world, image) = parse_tsai_points(&text).unwrap();
+        let vbhas_calib::TsaiPoints { world, image } = parse_tsai_points(&text).unwrap();
         assert_eq!(world.len(), 26);
         // The target's axes are left-handed as seen (x grows to the left,
         // z to the right, y up; the peer's f comes out negative): mirror z.
@@ -393,7 +393,8 @@ fn bad_input_is_refused_with_a_reason() {
 
 #[test]
 fn tsai_points_csv_parses_and_reports_bad_lines() {
-    let (w, i) = parse_tsai_points("X,Y,Z,u,v\n# a comment\n1,2,3,4.5,6\n\n7,8,9,10,11\n").unwrap();
+    let p = parse_tsai_points("X,Y,Z,u,v\n# a comment\n1,2,3,4.5,6\n\n7,8,9,10,11\n").unwrap();
+    let (w, i) = (p.world, p.image);
     assert_eq!(w.len(), 2);
     assert_eq!(w[1], Vector3::new(7.0, 8.0, 9.0));
     assert_eq!(i[0], [4.5, 6.0]);

@@ -428,7 +428,8 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
     let bytes = crate::io::read_file(path)?;
     let text = String::from_utf8(bytes)
         .map_err(|_| CalibError::invalid("not UTF-8 text").in_file(path))?;
-    let (mut world, image) = parse_tsai_points(&text).map_err(|e| e.in_file(path))?;
+    let vbhas_calib::TsaiPoints { mut world, image } =
+        parse_tsai_points(&text).map_err(|e| e.in_file(path))?;
     let mm = args.unit.metres() * 1000.0;
     for x in &mut world {
         *x *= mm;
