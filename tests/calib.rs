@@ -463,6 +463,7 @@ fn calib_stereo_from_bouguet_views_reproduces_his_initial_estimate() {
     let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
     assert_eq!(report["refined"], false);
     assert_eq!(report["views"], 14);
+    assert!(report["rms_px"].is_null(), "{report}");
     let t_mm: Vec<f64> = report["t_m"]
         .as_array()
         .unwrap()

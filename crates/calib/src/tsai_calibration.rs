@@ -17,7 +17,7 @@
 //!    which cannot separate it, as Willson's `cc_nic_optimization`).
 //! 4. `full`: all 11 (coplanar: 10) parameters.
 //!
-//! The residual is Willson's (spec §6.2 [X]): per point, the difference in
+//! The residual is Willson's (spec §6.2 \[X\]): per point, the difference in
 //! undistorted sensor coordinates (mm) between `f·(x_c, y_c)/z_c` and the
 //! undistorted measurement; [`TsaiObjective::Pixel`] adds a last stage on
 //! the true (distorted) reprojection error in pixels.
@@ -66,7 +66,7 @@ pub enum Planarity {
 /// What the nonlinear stages minimise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TsaiObjective {
-    /// Willson's undistorted sensor-plane error, mm (spec §6.2 [X], the
+    /// Willson's undistorted sensor-plane error, mm (spec §6.2 \[X\], the
     /// default of spec §11.2).
     #[default]
     Sensor,

@@ -416,3 +416,45 @@ fn tsai_points_csv_parses_and_reports_bad_lines() {
     let e = parse_tsai_points("X,Y,Z,u,v\n1,2,3,nan,5\n").unwrap_err();
     assert!(e.to_string().contains("finite number"), "{e}");
 }
+
+#[test]
+fn world_origin_in_the_view_plane_uses_the_offset_rule() {
+    // Spec §6.4 T6.5: T_y ≈ 0 (the world origin on the camera's y_c = 0
+    // plane, the book's "origin in the view plane") makes eq. 4-27
+    // ill-conditioned; the target is shifted and the pose mapped back.
+    let truth = TsaiCamera {
+        pose: Pose {
+            t: Vector3::new(-100.0, 0.5, 2000.0),
+            ..willson().pose
+        },
+        ..willson()
+    };
+    for (noise_mm, noise_px) in [(0.0, 0.0), (0.04, 0.02)] {
+        let (world, image) = target(&truth, &PLANES, noise_mm, noise_px);
+        let r = calibrate_tsai(&world, &image, &options()).unwrap();
+        let c = r.camera;
+        let dt = c.pose.t - truth.pose.t;
+        eprintln!(
+            "T_y = 0.5 mm, noise {noise_mm} mm / {noise_px} px: offset {:?}, linear T_y {:.3}, \
+             f {:.6} ΔT {:?}",
+            r.world_offset.as_slice(),
+            r.stages[0].camera.pose.t.y,
+            c.f,
+            dt.as_slice()
+        );
+        assert!(r.world_offset.norm() > 0.0, "the offset rule did not run");
+        if noise_mm == 0.0 {
+            assert!(
+                (c.f - 70.0).abs() < 1e-6 && dt.amax() < 1e-6,
+                "f {} ΔT {dt:?}",
+                c.f
+            );
+        } else {
+            assert!(
+                ((c.f - 70.0) / 70.0).abs() < 1e-3 && dt.amax() < 1.0,
+                "f {} ΔT {dt:?}",
+                c.f
+            );
+        }
+    }
+}

@@ -612,11 +612,9 @@ struct StereoReport {
     essential: [[f64; 3]; 3],
     /// On undistorted pixels, unit Frobenius norm.
     fundamental: [[f64; 3]; 3],
-    #[serde(skip_serializing_if = "Option::is_none")]
+    /// Reprojection RMS of the joint refinement, px; null without points.
     rms_px: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
     rms_left_px: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
     rms_right_px: Option<f64>,
     views: usize,
     iterations: usize,
