@@ -531,3 +531,78 @@ fn calib_stereo_refuses_bad_input() {
     assert_eq!(run.status.code(), Some(2));
     assert!(!out.exists(), "a failed run leaves no file");
 }
+
+#[test]
+fn calib_tsai_on_a_synthetic_star_i_target() {
+    use vbhas_calib::{Pose, TsaiCamera, TsaiSensor};
+    // Willson's camera with its pose as a rotation vector: 300 points on
+    // three planes, written in metres to exercise --unit.
+    let cam = TsaiCamera {
+        sensor: TsaiSensor::STAR_I,
+        f: 70.0,
+        kappa1: -6e-4,
+        sx: 1.0,
+        cx: 292.0,
+        cy: 296.0,
+        pose: Pose {
+            rvec: [0.52, 0.02, 0.03].into(),
+            t: [-100.0, -85.0, 2000.0].into(),
+        },
+    };
+    let mut csv = String::from("X,Y,Z,u,v\n");
+    for z in [0.0, 150.0, 300.0] {
+        for j in 0..10 {
+            for i in 0..10 {
+                let x = [10.0 + 20.0 * i as f64, 10.0 + 20.0 * j as f64, z];
+                let [u, v] = cam.project(&x.into()).unwrap().unwrap();
+                csv.push_str(&format!(
+                    "{},{},{},{u},{v}\n",
+                    x[0] / 1000.0,
+                    x[1] / 1000.0,
+                    x[2] / 1000.0
+                ));
+            }
+        }
+    }
+    let dir = scratch();
+    let points = dir.path().join("ncc.csv");
+    std::fs::write(&points, csv).unwrap();
+    let out = dir.path().join("camera.json");
+    let run = vbhas()
+        .args([
+            "calib", "tsai", "--sensor", "star-i", "--size", "576x576", "--unit", "m",
+        ])
+        .args(["--objective", "pixel", "--json", "--points"])
+        .arg(&points)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["coplanar"], false);
+    assert_eq!(
+        report["stages"].as_array().unwrap().len(),
+        5,
+        "pixel adds a stage"
+    );
+    for (key, want) in [
+        ("f_mm", 70.0),
+        ("kappa1", -6e-4),
+        ("cx", 292.0),
+        ("cy", 296.0),
+    ] {
+        let got = report[key].as_f64().unwrap();
+        assert!(((got - want) / want).abs() < 1e-6, "{key} {got}");
+    }
+    assert!(report["rms_px"].as_f64().unwrap() < 1e-6, "{report}");
+    // The camera document: t in metres, fy = f/d_y.
+    let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    let c = doc.camera().unwrap();
+    assert!((c.pose.t.z - 2.0).abs() < 1e-9, "{:?}", c.pose.t);
+    assert!((c.intrinsics.fy - 70.0 / 0.023).abs() < 1e-6);
+}

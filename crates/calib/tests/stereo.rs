@@ -140,7 +140,7 @@ fn synthetic_rig_relative_pose() {
         eprintln!(
             "noise {noise} px: rotation error {rot_deg:.2e}° (initial {init_deg:.2e}°), \
              baseline {:.4} mm vs {:.4} ({:.2e} relative), T error {:.2e} mm, rms {:.4} px \
-             (left {:.4}, right {:.4}), {} iterations",
+             (left {:.6}, right {:.6}), {} iterations",
             r.baseline(),
             rel.t.norm(),
             base_rel,
