@@ -458,3 +458,65 @@ fn world_origin_in_the_view_plane_uses_the_offset_rule() {
         }
     }
 }
+
+#[test]
+fn scale_factor_and_willson_compat() {
+    // A pixel clock 2 % off (s_x = 1.02) is recovered exactly either way.
+    let truth = TsaiCamera {
+        sx: 1.02,
+        ..willson()
+    };
+    let (world, image) = target(&truth, &PLANES, 0.0, 0.0);
+    let compat = TsaiOptions {
+        willson_compat: true,
+        ..options()
+    };
+    assert_exact(
+        &calibrate_tsai(&world, &image, &options()).unwrap().camera,
+        &truth,
+        "s_x = 1.02",
+    );
+    assert_exact(
+        &calibrate_tsai(&world, &image, &compat).unwrap().camera,
+        &truth,
+        "s_x = 1.02, compat",
+    );
+    // E4.28 in the linear stage alone: without distortion and from the true
+    // principal point, T_x = A4·T_y/s_x is exact and the book's (and
+    // Willson's) A4·T_y is off by the factor s_x.
+    let pinhole = TsaiCamera {
+        kappa1: 0.0,
+        ..truth
+    };
+    let (world, image) = target(&pinhole, &PLANES, 0.0, 0.0);
+    let centred = TsaiOptions {
+        image_centre: [truth.cx, truth.cy],
+        ..options()
+    };
+    let lin = |o: &TsaiOptions| {
+        let r = calibrate_tsai(&world, &image, o).unwrap();
+        (r.stages[0].camera, r.world_offset)
+    };
+    let (fixed, _) = lin(&centred);
+    let (book, offset) = lin(&TsaiOptions {
+        willson_compat: true,
+        ..centred
+    });
+    // |T_y| = 85 < 0.05·|T| here, so the offset rule ran: the linear stage
+    // saw T′ = T − R·Δ and the book's rule scaled T′_x by s_x.
+    let rd = truth.pose.rotation() * offset;
+    let book_want = 1.02 * (-100.0 - rd.x) + rd.x;
+    eprintln!(
+        "linear T_x {:.9} (corrected), {:.9} (book; expected {book_want:.9} with the offset {:?}), true -100",
+        fixed.pose.t.x,
+        book.pose.t.x,
+        offset.as_slice()
+    );
+    assert!((fixed.pose.t.x + 100.0).abs() < 1e-9, "{}", fixed.pose.t.x);
+    assert!(
+        (book.pose.t.x - book_want).abs() < 1e-9,
+        "{}",
+        book.pose.t.x
+    );
+    assert!((fixed.sx - 1.02).abs() < 1e-12 && (fixed.f - 70.0).abs() < 1e-9);
+}
