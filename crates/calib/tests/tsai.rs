@@ -301,9 +301,14 @@ fn tsai_bailus_real_target_beats_the_peer() {
             }
         }
     }
+    // The peer's "baseline 32.50" is |T_left − T_right|, which is not the
+    // distance between the cameras when their rotations differ (here by
+    // 2.3°); its own camera centres −Rᵀ·T lie 23.11 mm apart.
     let baseline = (centres[0] - centres[1]).norm();
-    eprintln!("tsai-bailus baseline {baseline:.2} mm (peer 32.50 mm)");
-    assert!(baseline > 20.0 && baseline < 50.0, "baseline {baseline} mm");
+    eprintln!(
+        "tsai-bailus baseline {baseline:.2} mm (peer: camera centres 23.11 mm apart, |ΔT| 32.50 mm)"
+    );
+    assert!((baseline - 23.11).abs() < 1.0, "baseline {baseline} mm");
 }
 
 #[test]
