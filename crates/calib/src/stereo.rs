@@ -146,6 +146,15 @@ pub struct StereoResult {
     pub rms_left_px: f64,
     /// RMS of the right camera alone, px.
     pub rms_right_px: f64,
+    /// Mean distance of the right undistorted pixels from the epipolar
+    /// lines of the left ones, px.
+    pub epipolar_mean_px: f64,
+    /// Largest such distance, px.
+    pub epipolar_max_px: f64,
+    /// RMS distance between each board point triangulated from its two
+    /// pixels ([`triangulate`]) and the point placed by its refined board
+    /// pose, target units.
+    pub triangulation_rms: f64,
     /// Levenberg–Marquardt iterations.
     pub iterations: usize,
     /// True when the refinement met a stopping rule before its limit.
@@ -440,7 +449,7 @@ pub fn calibrate_stereo(
             "the two cameras coincide (zero baseline)",
         ));
     }
-    let board_poses = (0..views.len())
+    let board_poses: Vec<Pose> = (0..views.len())
         .map(|v| {
             let o = 6 + 6 * v;
             Pose {
@@ -451,6 +460,34 @@ pub fn calibrate_stereo(
         .collect();
     let essential = essential_matrix(&right_from_left);
     let fundamental = fundamental_matrix(&left.intrinsics, &right.intrinsics, &right_from_left)?;
+    // Diagnostics: epipolar distances of the undistorted pairs, and the
+    // board points triangulated against where the refined poses put them.
+    let ideal = |c: &Camera, p: &[f64; 2]| -> Result<[f64; 2]> {
+        let [xd, yd] = c.intrinsics.to_normalised(p[0], p[1]);
+        let [x, y] = c
+            .distortion
+            .undistort(xd, yd)
+            .map_err(|e| diverged(format!("a refined pixel cannot be undistorted: {e}")))?;
+        Ok(c.intrinsics.to_pixel(x, y))
+    };
+    let right_cam = Camera {
+        pose: right_from_left,
+        ..*right
+    };
+    let left_cam = Camera {
+        pose: Pose::identity(),
+        ..*left
+    };
+    let (mut epi_sum, mut epi_max, mut tri_sse) = (0.0, 0.0f64, 0.0);
+    for ((pl, pr), board) in views.iter().zip(board_poses.iter()) {
+        for ((a, b), x) in pl.iter().zip(pr).zip(&model3) {
+            let d = epipolar_distance(&fundamental, ideal(left, a)?, ideal(right, b)?);
+            epi_sum += d;
+            epi_max = epi_max.max(d);
+            let t = triangulate(&left_cam, &right_cam, *a, *b)?;
+            tri_sse += (t.point - board.transform(x)).norm_squared();
+        }
+    }
     Ok(StereoResult {
         right_from_left,
         initial,
@@ -460,6 +497,9 @@ pub fn calibrate_stereo(
         rms_px: ((sl + sr) / (2.0 * npts)).sqrt(),
         rms_left_px: (sl / npts).sqrt(),
         rms_right_px: (sr / npts).sqrt(),
+        epipolar_mean_px: epi_sum / npts,
+        epipolar_max_px: epi_max,
+        triangulation_rms: (tri_sse / npts).sqrt(),
         iterations: report.iterations,
         converged: report.converged,
     })

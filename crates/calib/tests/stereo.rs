@@ -150,6 +150,10 @@ fn synthetic_rig_relative_pose() {
             r.rms_right_px,
             r.iterations
         );
+        eprintln!(
+            "  epipolar mean {:.4} px, max {:.4} px; triangulated board RMS {:.4} mm",
+            r.epipolar_mean_px, r.epipolar_max_px, r.triangulation_rms
+        );
         assert!(rot_deg < 0.05, "rotation error {rot_deg}°");
         assert!(base_rel < 1e-3, "baseline error {base_rel}");
         if noise == 0.0 {

@@ -616,6 +616,11 @@ struct StereoReport {
     rms_px: Option<f64>,
     rms_left_px: Option<f64>,
     rms_right_px: Option<f64>,
+    /// Mean and largest epipolar distance of the point pairs (undistorted), px.
+    epipolar_mean_px: Option<f64>,
+    epipolar_max_px: Option<f64>,
+    /// RMS of the triangulated board points against the refined board, target units.
+    triangulation_rms: Option<f64>,
     views: usize,
     iterations: usize,
     converged: bool,
@@ -794,6 +799,9 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
             rms_px: result.as_ref().map(|r| r.rms_px),
             rms_left_px: result.as_ref().map(|r| r.rms_left_px),
             rms_right_px: result.as_ref().map(|r| r.rms_right_px),
+            epipolar_mean_px: result.as_ref().map(|r| r.epipolar_mean_px),
+            epipolar_max_px: result.as_ref().map(|r| r.epipolar_max_px),
+            triangulation_rms: result.as_ref().map(|r| r.triangulation_rms),
             views: result
                 .as_ref()
                 .map_or(doc_l.views.len(), |r| r.board_poses.len()),
