@@ -10,7 +10,7 @@
 //!   relative pose and one board pose per view pair (the right camera sees
 //!   the board through the relative pose), pixel reprojection error of both
 //!   cameras, intrinsics and distortion held at their own calibrations
-//!   (Bouguet's toolbox also refines them; [O] keeps them fixed).
+//!   (Bouguet's toolbox also refines them; `[O]` keeps them fixed).
 //! - [`essential_matrix`], [`fundamental_matrix`], [`epipolar_line`],
 //!   [`epipolar_distance`]: the epipolar geometry of undistorted pixels.
 //! - [`rectify`] and [`rectification_map`]: Bouguet's rectification (each

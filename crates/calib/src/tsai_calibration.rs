@@ -17,7 +17,7 @@
 //!    which cannot separate it, as Willson's `cc_nic_optimization`).
 //! 4. `full`: all 11 (coplanar: 10) parameters.
 //!
-//! The residual is Willson's (spec §6.2 \[X\]): per point, the difference in
+//! The residual is Willson's (spec §6.2 `[X]`): per point, the difference in
 //! undistorted sensor coordinates (mm) between `f·(x_c, y_c)/z_c` and the
 //! undistorted measurement; [`TsaiObjective::Pixel`] adds a last stage on
 //! the true (distorted) reprojection error in pixels.
@@ -28,7 +28,7 @@
 //! step rule treats `κ1` (≈ 1e-4 mm⁻²) and `T` (≈ 1e3 mm) alike. When
 //! `|T_y| < 0.05·|T|` after `linear` (the book's "world origin in the view
 //! plane", E4.32) the target is shifted by ±2 extents along the world axes
-//! and the best run kept, `T = T′ + R·Δ` (spec §6.2 [D]).
+//! and the best run kept, `T = T′ + R·Δ` (spec §6.2 `[D]`).
 
 use crate::lm::{self, LmOptions};
 use crate::{
@@ -38,13 +38,13 @@ use crate::{
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// Thickness / extent below which [`Planarity::Auto`] takes a target as
-/// planar [O]: a 3D target is ~10 % thick or more, a measured plane carries
+/// planar `[O]`: a 3D target is ~10 % thick or more, a measured plane carries
 /// only its measurement noise (Willson's 0.04 mm on a 200 mm grid: 3e-4).
 const NEARLY_PLANAR: f64 = 1e-2;
 /// Below this the 7-column system is singular and the 3D method is refused.
 const EXACTLY_PLANAR: f64 = 1e-9;
 
-/// The longest focal length a stage may return, in sensor widths [O]
+/// The longest focal length a stage may return, in sensor widths `[O]`
 /// (a 1000× telephoto); beyond it the fit is running to the orthographic
 /// limit.
 const MAX_F_SENSOR_WIDTHS: f64 = 1000.0;
@@ -66,7 +66,7 @@ pub enum Planarity {
 /// What the nonlinear stages minimise.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TsaiObjective {
-    /// Willson's undistorted sensor-plane error, mm (spec §6.2 \[X\], the
+    /// Willson's undistorted sensor-plane error, mm (spec §6.2 `[X]`, the
     /// default of spec §11.2).
     #[default]
     Sensor,
