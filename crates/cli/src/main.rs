@@ -22,6 +22,7 @@ use std::process::ExitCode;
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
     vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
+    vbhas eval --truth truth.track2d.json tracked.track2d.json --json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
 struct Cli {
     /// Print nothing on stderr but errors.
@@ -40,6 +41,7 @@ enum Command {
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
     Calib(cmd::calib::Args),
+    Eval(cmd::eval::Args),
     Keyframe(cmd::keyframe::Args),
     Interp(cmd::interp::Args),
     Segment(cmd::segment::Args),
@@ -52,6 +54,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
         Command::Calib(args) => cmd::calib::run(args),
+        Command::Eval(args) => cmd::eval::run(args),
         Command::Keyframe(args) => cmd::keyframe::run(args),
         Command::Interp(args) => cmd::interp::run(args),
         Command::Segment(args) => cmd::segment::run(args),

@@ -258,10 +258,15 @@ pub fn eval_3d(
         .position(|&(t, _)| truth.names[t] == "Root")
         .or_else(|| common.iter().position(|&(t, _)| t == 0))
         .ok_or_else(|| {
-            EvalError::invalid(format!(
-                "no root joint to align at: neither 'Root' nor the truth's first joint '{}' is in the result",
-                truth.names.first().map_or("", String::as_str)
-            ))
+            let first = truth.names.first().map_or("", String::as_str);
+            EvalError::invalid(if first == "Root" || truth.index("Root").is_some() {
+                "no root joint to align at: 'Root' is not in the result".to_string()
+            } else {
+                format!(
+                    "no root joint to align at: neither 'Root' nor the truth's first joint \
+                     '{first}' is in both"
+                )
+            })
         })?;
     let (troot, rroot) = common[root];
 

@@ -4,6 +4,7 @@
 
 pub mod calib;
 pub mod convert;
+pub mod eval;
 pub mod fk;
 pub mod info;
 pub mod interp;
