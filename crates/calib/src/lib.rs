@@ -14,6 +14,8 @@
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
+//! - [`key_triangle_pose`]: the camera pose from the three key joints of
+//!   the upper trunk (book §2.1.3.1; spec 02 §3.9), every P3P solution kept.
 //!
 //! # Conventions
 //! OpenCV's camera frame: x right, y down, z forward; `X_c = R·X + t`
@@ -40,6 +42,7 @@
 mod document;
 mod error;
 pub mod lm;
+mod pose;
 mod tsai;
 mod zhang;
 
@@ -48,6 +51,10 @@ mod zhang;
 // them so its users need one import.
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
+pub use pose::{
+    key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams, PoseSolution,
+    StartReport,
+};
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use vbhas_motion::camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
