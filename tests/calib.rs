@@ -181,3 +181,189 @@ fn calib_plane_refuses_bad_input() {
     fails_with(&mut plane_cmd(&same, &out), "degenerate input");
     assert!(!out.exists(), "a failed run leaves no file");
 }
+
+// ---- calib pose: the key triangle (issue 4 item 5) -----------------------
+
+/// The key triangle with sides 0.35 (shoulders), 0.25, 0.25 m in its object
+/// frame (X left, Y up, centroid at the origin), computed by hand:
+/// b = √(0.25² − 0.175²) is the chest's depth below the shoulder line.
+fn key_triangle() -> [glam::DVec3; 3] {
+    let b = (0.25f64 * 0.25 - 0.175 * 0.175).sqrt();
+    [
+        glam::DVec3::new(0.175, b / 3.0, 0.0),
+        glam::DVec3::new(-0.175, b / 3.0, 0.0),
+        glam::DVec3::new(0.0, -2.0 * b / 3.0, 0.0),
+    ]
+}
+
+/// A camera 3.2 m away, the subject facing it and turned 20° and tilted 10°.
+fn true_pose() -> (glam::DMat3, glam::DVec3) {
+    let face = glam::DMat3::from_diagonal(glam::DVec3::new(1.0, -1.0, -1.0));
+    let turn = glam::DMat3::from_rotation_y(20f64.to_radians())
+        * glam::DMat3::from_rotation_x(-10f64.to_radians());
+    (face * turn, glam::DVec3::new(0.1, -0.05, 3.2))
+}
+
+fn key_pixels(r: glam::DMat3, t: glam::DVec3) -> [[f64; 2]; 3] {
+    key_triangle().map(|p| {
+        let c = r * p + t;
+        [800.0 * c.x / c.z + 319.5, 800.0 * c.y / c.z + 239.5]
+    })
+}
+
+#[test]
+fn calib_pose_recovers_a_synthetic_key_triangle_exactly() {
+    let dir = scratch();
+    let out = dir.path().join("pose.json");
+    let (r, t) = true_pose();
+    let px = key_pixels(r, t);
+    let arg = px
+        .iter()
+        .flatten()
+        .map(|v| format!("{v:.17}"))
+        .collect::<Vec<_>>()
+        .join(",");
+    let run = vbhas()
+        .args([
+            "calib",
+            "pose",
+            "--sides",
+            "0.35,0.25,0.25",
+            "--focal",
+            "800",
+        ])
+        .args(["--size", "640x480", "--json", "-o"])
+        .arg(&out)
+        .arg(format!("--pixels={arg}"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["facing"], true);
+    let sols = report["solutions"].as_array().unwrap();
+    assert!((1..=4).contains(&sols.len()), "{}", sols.len());
+    // The true pose is one of the solutions, to 1e-9 relative.
+    let hit = sols.iter().any(|s| {
+        let rr: Vec<f64> = s["R"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|row| {
+                row.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .collect();
+        let tt: Vec<f64> = s["t"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_f64().unwrap())
+            .collect();
+        let r_ok = (0..3).all(|i| (0..3).all(|j| (rr[3 * i + j] - r.row(i)[j]).abs() < 1e-9));
+        let t_ok = (glam::DVec3::new(tt[0], tt[1], tt[2]) - t).length() < 1e-9 * t.length();
+        r_ok && t_ok
+    });
+    assert!(hit, "{report:#}");
+    for s in sols {
+        assert!(s["residual_px"].as_f64().unwrap() < 1e-6);
+    }
+    // The written camera is solution 0 and reprojects the three pixels.
+    let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    // (The document's R goes through the camera's rotation vector, so it
+    // matches to rounding, not bit for bit.)
+    for (i, row) in doc.r.iter().enumerate() {
+        for (j, got) in row.iter().enumerate() {
+            let want = sols[0]["R"][i][j].as_f64().unwrap();
+            assert!((got - want).abs() < 1e-12, "R[{i}][{j}]");
+        }
+    }
+    assert!(doc.rms_px.unwrap() < 1e-6);
+    assert_eq!(doc.k[0][2], 319.5);
+}
+
+#[test]
+fn calib_pose_reads_a_track_frame_and_refuses_bad_ones() {
+    use predicates::prelude::*;
+    use vbhas_motion::{CameraTrack, JointState, Track2d, Track2dFrame};
+    let dir = scratch();
+    let (r, t) = true_pose();
+    let px = key_pixels(r, t);
+    let frame = |p: [[f64; 2]; 3]| Track2dFrame {
+        px: vec![Some([320.0, 300.0]), Some(p[0]), Some(p[1]), Some(p[2])],
+        reliability: vec![1.0; 4],
+        state: vec![JointState::Ok; 4],
+    };
+    let mut track = Track2d {
+        fps: 30.0,
+        first_frame: 10,
+        joints: ["Root", "L_Shoulder", "R_Shoulder", "Chest"]
+            .map(String::from)
+            .to_vec(),
+        cameras: vec![CameraTrack {
+            name: "cam0".into(),
+            image_size: Some([640, 480]),
+            frames: vec![frame([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]), frame(px)],
+        }],
+    };
+    let path = dir.path().join("t.track2d.json");
+    std::fs::write(&path, track.to_json().unwrap()).unwrap();
+    let out = dir.path().join("pose.json");
+    let pose = |frame: &str, out: &Path| {
+        let mut cmd = vbhas();
+        cmd.args([
+            "calib",
+            "pose",
+            "--sides",
+            "0.35,0.25,0.25",
+            "--focal",
+            "800",
+        ])
+        .args(["--frame", frame, "-o"])
+        .arg(out)
+        .arg(&path);
+        cmd
+    };
+    // Frame 11 holds the key triangle; the principal point comes from the
+    // track's image size.
+    pose("11", &out).assert().success();
+    let doc = CameraDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(doc.image_size, Some([640, 480]));
+    assert!(doc.rms_px.unwrap() < 1e-6);
+    // Frame 10's pixels are collinear: exit 1, a clear message, no file.
+    let bad = dir.path().join("bad.json");
+    pose("10", &bad).assert().code(1).stderr(
+        predicates::str::contains("degenerate input").and(predicates::str::contains("collinear")),
+    );
+    assert!(!bad.exists());
+    pose("12", &bad)
+        .assert()
+        .code(1)
+        .stderr(predicates::str::contains(
+            "frame 12 is outside its frames 10:12",
+        ));
+    // A lost key joint, and a track without one.
+    track.cameras[0].frames[1].px[3] = None;
+    track.cameras[0].frames[1].state[3] = JointState::Lost;
+    track.cameras[0].frames[1].reliability[3] = 0.0;
+    std::fs::write(&path, track.to_json().unwrap()).unwrap();
+    pose("11", &bad)
+        .assert()
+        .code(1)
+        .stderr(predicates::str::contains(
+            "frame 11, camera 'cam0': Chest is lost",
+        ));
+    track.joints[3] = "Spine".into();
+    std::fs::write(&path, track.to_json().unwrap()).unwrap();
+    pose("11", &bad)
+        .assert()
+        .code(1)
+        .stderr(predicates::str::contains("no key joint Chest"));
+    assert!(!bad.exists());
+}

@@ -2,7 +2,10 @@
 //!
 //! `vbhas calib plane` runs Zhang's planar calibration on point
 //! correspondences (Zhang's text files or a `planar_views` document) and
-//! writes a `camera` document.
+//! writes a `camera` document; `vbhas calib pose` ([`pose`]) finds a camera's
+//! pose from the body's key triangle (book 2.1.3.1).
+
+pub mod pose;
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -28,6 +31,7 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 pub enum Command {
     Plane(PlaneArgs),
+    Pose(pose::PoseArgs),
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -118,6 +122,7 @@ struct Report {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Plane(a) => plane(a),
+        Command::Pose(a) => pose::run(a),
     }
 }
 
