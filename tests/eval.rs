@@ -355,3 +355,55 @@ fn eval_refuses_mismatched_documents() {
             "frame range 90:200 is empty or outside frames 0:101",
         ));
 }
+
+#[test]
+fn eval_of_a_camera_against_a_truth_rig() {
+    use vbhas_motion::camera::{NamedCamera, RigDocument};
+    let dir = scratch();
+    let s = scene(dir.path());
+    let side = look_at(
+        DVec3::new(6.0, 1.5, 2.75),
+        DVec3::new(0.1, 1.0, 2.75),
+        900.0,
+    );
+    let rig = RigDocument {
+        cameras: vec![
+            NamedCamera {
+                name: "front".into(),
+                camera: s.camera.clone(),
+            },
+            NamedCamera {
+                name: "side".into(),
+                camera: side.clone(),
+            },
+        ],
+    };
+    let rig_path = dir.path().join("rig.json");
+    std::fs::write(&rig_path, rig.to_json().unwrap()).unwrap();
+    let side_path = dir.path().join("side.json");
+    std::fs::write(&side_path, side.to_json().unwrap()).unwrap();
+    // The side camera against the rig's side camera: zero; against the
+    // front one: 100 px of focal length apart, and the two centres
+    // |(6, 1.5, 2.75) − (0.1, 1.2, 10)| apart.
+    let v = eval_json(&[&rig_path], &side_path, &["--camera", "side"]);
+    assert_eq!((f(&v, "fx_err_px"), f(&v, "centre_err_m")), (0.0, 0.0));
+    let v = eval_json(&[&rig_path], &side_path, &["--camera", "front"]);
+    assert_eq!(f(&v, "fx_err_px"), 100.0);
+    let d = (DVec3::new(6.0, 1.5, 2.75) - DVec3::new(0.1, 1.2, 10.0)).length();
+    assert!(
+        (f(&v, "centre_err_m") - d).abs() < 1e-12,
+        "{} vs {d}",
+        v["centre_err_m"]
+    );
+    // Without --camera the rig is ambiguous.
+    vbhas()
+        .arg("eval")
+        .arg("--truth")
+        .arg(&rig_path)
+        .arg(&side_path)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains(
+            "the truth rig has 2 cameras (front, side); say which with --camera",
+        ));
+}

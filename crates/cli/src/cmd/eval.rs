@@ -206,10 +206,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     match &result.doc {
         Doc::Track(r) => {
-            let t = find(&["track2d"]).ok_or_else(|| refuse("track2d"))?;
-            let Doc::Track(truth) = &t.doc else {
-                unreachable!()
-            };
+            let (t, truth) = truths
+                .iter()
+                .find_map(|t| match &t.doc {
+                    Doc::Track(x) => Some((t, x)),
+                    _ => None,
+                })
+                .ok_or_else(|| refuse("track2d"))?;
             let frames = args.frames.map(|f| {
                 let (a, b) = f.resolve(truth.first_frame + truth.frame_count());
                 (f.start.map_or(truth.first_frame, |_| a), b)
@@ -226,9 +229,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 return Err(usage("--camera applies to track2d and camera results"));
             }
             let t = find(&["points3d", "BVH motion"]).ok_or_else(|| refuse("points3d or BVH"))?;
-            let (tj, rj) = (joints3d(&t.doc)?, joints3d(&result.doc)?);
-            let (Some(tj), Some(rj)) = (tj, rj) else {
-                unreachable!()
+            let (Some(tj), Some(rj)) = (joints3d(&t.doc)?, joints3d(&result.doc)?) else {
+                return Err(refuse("points3d or BVH"));
             };
             let frames = args.frames.map(|f| f.resolve(tj.frames.len()));
             out.r3d = Some(eval_3d(&tj, &rj, frames).with_context(|| context(t))?);
@@ -246,14 +248,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     Doc::Rig(cams) => {
                         pick_rig_camera(cams, args.camera.as_deref()).with_context(|| context(t))?
                     }
-                    _ => unreachable!(),
+                    _ => return Err(refuse("camera or rig")),
                 };
                 out.camera = Some(camera_errors(&truth, cam));
             }
-            if let (Some(p), Some(tr)) = (find(&["points3d"]), find(&["track2d"])) {
-                let (Doc::Points(points), Doc::Track(track)) = (&p.doc, &tr.doc) else {
-                    unreachable!()
-                };
+            let points = truths.iter().find_map(|t| match &t.doc {
+                Doc::Points(x) => Some((t, x)),
+                _ => None,
+            });
+            let track = truths.iter().find_map(|t| match &t.doc {
+                Doc::Track(x) => Some((t, x)),
+                _ => None,
+            });
+            if let (Some((p, points)), Some((tr, track))) = (points, track) {
                 let frames = args.frames.map(|f| {
                     let (a, b) = f.resolve(track.first_frame + track.frame_count());
                     (f.start.map_or(track.first_frame, |_| a), b)
