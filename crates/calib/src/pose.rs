@@ -4,7 +4,7 @@
 //! the pixels of the three key joints `L_Shoulder`, `R_Shoulder` and `Chest`.
 //!
 //! # Method
-//! 1. **Lowe's Newton iteration on the three key lines** [B], with the
+//! 1. **Lowe's Newton iteration on the three key lines** `[B]`, with the
 //!    book's eq. 2-18 as corrected by spec 02 §5 item 14:
 //!    `(u, v) = (f·X'/(Z' + Dz) + Dx, f·Y'/(Z' + Dz) + Dy)`, `P' = R·P`,
 //!    parameters `p = [Dx, Dy, Dz, ωx, ωy, ωz]`, the rotation increment
@@ -15,11 +15,11 @@
 //!    Levenberg–Marquardt (`λ0 = 1e-3`) when a step does not reduce the
 //!    residual. It stops when every residual is below 1e-3 px, or fails after
 //!    50 iterations.
-//! 2. **Exact model** [O, spec 02 §3.9 step 7]: eq. 2-19 at the reference
+//! 2. **Exact model** `[O, spec 02 §3.9 step 7]`: eq. 2-19 at the reference
 //!    depth `Z = 0` (the triangle's centroid) gives `t_c = (Dx·Dz/f, Dy·Dz/f,
 //!    Dz)`, then Gauss–Newton on the exact pinhole (2-15)/(2-16) with the
 //!    three point residuals, so the pose agrees with true perspective.
-//! 3. **Several starts, all P3P solutions** [O, step 8]: the start `R0`
+//! 3. **Several starts, all P3P solutions** `[O, step 8]`: the start `R0`
 //!    chosen from which shoulder is on the image's right (facing the camera
 //!    or not), and `R0` turned by ±30° of yaw and ±20° of pitch. Three points
 //!    leave up to four poses, and Newton from five starts need not find them
@@ -34,7 +34,7 @@
 //! [`key_triangle_pose`] fails with [`CalibError::Diverged`].
 //!
 //! # Conventions
-//! Object frame [B: "specified by our system"; values spec 02 §3.9]: X the
+//! Object frame `[B: "specified by our system"; values spec 02 §3.9]`: X the
 //! body's left, Y up, Z forward; `L = (+a, b, 0)`, `R = (−a, b, 0)`,
 //! `C = (c, 0, 0)` (`c = 0` for the isosceles triangle), moved so that the
 //! centroid is the origin. Image coordinates `(u, v)` are relative to the
@@ -113,23 +113,23 @@ impl KeyTriangle {
 /// Options of [`key_triangle_pose`]; defaults from spec 02 §3.9 and §7.4.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseParams {
-    /// Newton iterations per start [O]: 50.
+    /// Newton iterations per start `[O]`: 50.
     pub max_iterations: usize,
-    /// Newton stops when every line residual is below this, px [O]: 1e-3.
+    /// Newton stops when every line residual is below this, px `[O]`: 1e-3.
     pub tolerance_px: f64,
-    /// First Levenberg–Marquardt damping [O]: 1e-3.
+    /// First Levenberg–Marquardt damping `[O]`: 1e-3.
     pub lambda0: f64,
-    /// Gauss–Newton iterations of the exact model [O]: 10.
+    /// Gauss–Newton iterations of the exact model `[O]`: 10.
     pub exact_iterations: usize,
     /// A pose is a solution when its exact RMS point residual is below
-    /// this, px [O]: 0.01.
+    /// this, px `[O]`: 0.01.
     pub accept_px: f64,
-    /// Yaw of the extra starts, ± degrees [O]: 30.
+    /// Yaw of the extra starts, ± degrees `[O]`: 30.
     pub yaw_deg: f64,
-    /// Pitch of the extra starts, ± degrees [O]: 20.
+    /// Pitch of the extra starts, ± degrees `[O]`: 20.
     pub pitch_deg: f64,
     /// Also polish the closed-form P3P solutions, so that every pose is
-    /// found [O]: true.
+    /// found `[O]`: true.
     pub closed_form: bool,
 }
 

@@ -34,15 +34,15 @@ use glam::{DQuat, DVec3};
 use serde::Serialize;
 use vbhas_motion::{retarget_vbhas16, Motion, VBHAS16_JOINTS};
 
-/// How contacts are found in the truth ([O]: common values for walking
+/// How contacts are found in the truth (`[O]`: common values for walking
 /// motions sampled at 24–120 fps).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ContactParams {
-    /// Largest height of the ankle above its lowest height, metres [O]: 5 cm.
+    /// Largest height of the ankle above its lowest height, metres `[O]`: 5 cm.
     pub height_m: f64,
-    /// Largest horizontal ankle speed, m/s [O]: 0.25 m/s.
+    /// Largest horizontal ankle speed, m/s `[O]`: 0.25 m/s.
     pub speed_m_s: f64,
-    /// Fewest frames of a contact [O]: 3.
+    /// Fewest frames of a contact `[O]`: 3.
     pub min_frames: usize,
 }
 

@@ -45,7 +45,7 @@ pub const PCK_PX: [f64; 2] = [5.0, 10.0];
 #[derive(Debug, Clone, PartialEq)]
 pub struct Eval2dParams {
     /// How much nearer another joint's truth a result joint must be to count
-    /// as a swap, px [O]: 5 px, the PCK5 radius, so that two truth joints
+    /// as a swap, px `[O]`: 5 px, the PCK5 radius, so that two truth joints
     /// that nearly coincide (a hip seen side-on) do not make swaps out of
     /// ordinary noise.
     pub swap_margin_px: f64,
