@@ -9,8 +9,9 @@
 //!
 //! A *pair* is one (camera, frame, joint) whose truth has a pixel (truth
 //! states `ok`, `occluded` and `interpolated` all count: the truth's pixel
-//! of an occluded joint is still its true place). Truth joints with state
-//! `lost` are not evaluated.
+//! of an occluded joint is still its true place), unless
+//! [`Eval2dParams::visible_only`] leaves out the truth's `occluded` joints.
+//! Truth joints with state `lost` are not evaluated.
 //!
 //! # Definitions
 //! - **error** of a pair: Euclidean distance in pixels between the result's
@@ -53,6 +54,9 @@ pub struct Eval2dParams {
     pub camera: Option<String>,
     /// Source frames `[start, end)`; all frames when `None`.
     pub frames: Option<(usize, usize)>,
+    /// Leave out pairs whose truth state is `occluded` (joints a tracker
+    /// cannot see); they are still candidates for identity swaps.
+    pub visible_only: bool,
 }
 
 impl Default for Eval2dParams {
@@ -61,6 +65,7 @@ impl Default for Eval2dParams {
             swap_margin_px: 5.0,
             camera: None,
             frames: None,
+            visible_only: false,
         }
     }
 }
@@ -264,6 +269,9 @@ pub fn eval_2d(truth: &Track2d, result: &Track2d, params: &Eval2dParams) -> Resu
             let (mut evaluated, mut lost) = (0, 0);
             for (c, &(tj, rj)) in common.iter().enumerate() {
                 let Some(t) = tf.px[tj] else { continue };
+                if params.visible_only && tf.state[tj] == JointState::Occluded {
+                    continue;
+                }
                 let acc = &mut per_joint[c];
                 acc.pairs += 1;
                 evaluated += 1;

@@ -170,6 +170,30 @@ fn lost_joints_fail_pck_and_count_as_lost_frames() {
 }
 
 #[test]
+fn visible_only_leaves_out_occluded_truth_joints() {
+    let mut t = truth_track();
+    let head = t.joint_index("Head").unwrap();
+    for f in &mut t.cameras[0].frames[..20] {
+        f.state[head] = JointState::Occluded;
+    }
+    let mut r = t.clone();
+    for f in &mut r.cameras[0].frames {
+        f.px[head].as_mut().unwrap()[0] += 10.0;
+    }
+    let all = eval_2d(&t, &r, &Eval2dParams::default()).unwrap();
+    assert_eq!(all.summary.pairs, 1616);
+    let p = Eval2dParams {
+        visible_only: true,
+        ..Eval2dParams::default()
+    };
+    let vis = eval_2d(&t, &r, &p).unwrap();
+    // 20 head pairs fewer, each of them 10 px off.
+    assert_eq!(vis.summary.pairs, 1596);
+    assert_eq!(vis.summary.mean_px, Some(81.0 * 10.0 / 1596.0));
+    assert_eq!(vis.joints[head].stats.pairs, 81);
+}
+
+#[test]
 fn mismatched_tracks_are_refused() {
     let t = truth_track();
     let mut r = t.clone();

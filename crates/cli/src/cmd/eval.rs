@@ -54,6 +54,10 @@ pub struct Args {
     /// counts as an identity swap, px.
     #[arg(long, value_name = "PX", default_value_t = 5.0)]
     pub swap_margin_px: f64,
+    /// 2D: leave out joints the truth marks occluded (scores only what a
+    /// tracker can see).
+    #[arg(long)]
+    pub visible_only: bool,
     /// Print a JSON object (summary fields at the top level) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -221,6 +225,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 swap_margin_px: args.swap_margin_px,
                 camera: args.camera.clone(),
                 frames,
+                visible_only: args.visible_only,
             };
             out.r2d = Some(eval_2d(truth, r, &params).with_context(|| context(t))?);
         }

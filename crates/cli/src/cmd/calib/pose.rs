@@ -260,7 +260,7 @@ pub fn run(args: PoseArgs) -> anyhow::Result<()> {
         }
         _ => return Err(usage("give a track2d input or --pixels LX,LY,RX,RY,CX,CY")),
     };
-    let size = args.size.or(track_size);
+    let mut size = args.size.or(track_size);
     let model = match (args.sides, args.height, &args.skeleton) {
         (Some([lr, cl, cr]), _, _) => KeyTriangle::from_sides(lr, cl, cr)?,
         (_, _, Some(path)) => triangle_from_skeleton(path)?,
@@ -274,6 +274,7 @@ pub fn run(args: PoseArgs) -> anyhow::Result<()> {
         (Some(path), _) => {
             let doc = CameraDocument::from_json(&read_file(path)?).map_err(|e| e.in_file(path))?;
             let cam = doc.camera().map_err(|e| e.in_file(path))?;
+            size = size.or(doc.image_size);
             (cam.intrinsics, cam.distortion)
         }
         (None, focal) => {
