@@ -1082,6 +1082,52 @@ mod tests {
     }
 
     #[test]
+    fn lowe_jacobian_matches_central_differences() -> Result<()> {
+        // Spec 02 §6.3 U-CAL-1: the derivatives of the fixed eq. 2-18 with
+        // respect to [Dx, Dy, Dz, ω] against central differences.
+        let model = KeyTriangle::from_sides(0.34, 0.22, 0.27)?;
+        let problem = Problem {
+            q: [[0.0; 2]; 3],
+            f: 750.0,
+            x: model.points,
+            intrinsics: intrinsics(),
+            distortion: Distortion::NONE,
+            pixels: [[0.0; 2]; 3],
+        };
+        let r = rotation_from_vector(&Vector3::new(0.4, -2.2, 0.3));
+        let d = [12.0, -7.5, 3.1];
+        for i in 0..3 {
+            let (_, jac) = problem.lowe_project(&r, d, i).expect("in front");
+            for c in 0..6 {
+                let h = 1e-6;
+                let at = |s: f64| {
+                    let mut dd = d;
+                    let mut w = Vector3::zeros();
+                    if c < 3 {
+                        dd[c] += s;
+                    } else {
+                        w[c - 3] = s;
+                    }
+                    problem
+                        .lowe_project(&(rotation_from_vector(&w) * r), dd, i)
+                        .unwrap()
+                        .0
+                };
+                let (p, m) = (at(h), at(-h));
+                for row in 0..2 {
+                    let fd = (p[row] - m[row]) / (2.0 * h);
+                    let an = jac[row][c];
+                    assert!(
+                        (fd - an).abs() <= 1e-5 * (1.0 + an.abs()),
+                        "point {i}, row {row}, parameter {c}: analytic {an}, numeric {fd}"
+                    );
+                }
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
     fn divergence_is_reported_not_returned() {
         let model = KeyTriangle::from_height(1.75).unwrap();
         let k = intrinsics();
