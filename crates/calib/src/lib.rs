@@ -22,6 +22,8 @@
 //!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
 //!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
+//! - [`key_triangle_pose`]: the camera pose from the three key joints of
+//!   the upper trunk (book §2.1.3.1; spec 02 §3.9), every P3P solution kept.
 //!
 //! # Conventions
 //! OpenCV's camera frame: x right, y down, z forward; `X_c = R·X + t`
@@ -48,6 +50,7 @@
 mod document;
 mod error;
 pub mod lm;
+mod pose;
 mod stereo;
 mod tsai;
 mod tsai_calibration;
@@ -58,6 +61,10 @@ mod zhang;
 // them so its users need one import.
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
+pub use pose::{
+    key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams, PoseSolution,
+    StartReport,
+};
 pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
     projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,

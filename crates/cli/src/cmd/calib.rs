@@ -2,10 +2,13 @@
 //!
 //! `vbhas calib plane` runs Zhang's planar calibration on point
 //! correspondences (Zhang's text files or a `planar_views` document) and
-//! writes a `camera` document. `vbhas calib tsai` runs Tsai's calibration
-//! (book 4.3) on one view of a target given as an `X,Y,Z,u,v` CSV.
-//! `vbhas calib stereo` finds the relative pose of two calibrated cameras
-//! and writes a `rig` document.
+//! writes a `camera` document; `vbhas calib pose` ([`pose`]) finds a camera's
+//! pose from the body's key triangle (book 2.1.3.1). `vbhas calib tsai` runs
+//! Tsai's calibration (book 4.3) on one view of a target given as an
+//! `X,Y,Z,u,v` CSV; `vbhas calib stereo` finds the relative pose of two
+//! calibrated cameras and writes a `rig` document.
+
+pub mod pose;
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -33,6 +36,7 @@ pub enum Command {
     Plane(PlaneArgs),
     Tsai(TsaiArgs),
     Stereo(StereoArgs),
+    Pose(pose::PoseArgs),
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -125,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Command::Plane(a) => plane(a),
         Command::Tsai(a) => tsai(a),
         Command::Stereo(a) => stereo(a),
+        Command::Pose(a) => pose::run(a),
     }
 }
 
