@@ -82,6 +82,14 @@ pub enum CalibError {
         /// What is wrong.
         message: String,
     },
+    /// A chessboard was not found in an image.
+    #[error("no {board} chessboard found: {reason}")]
+    BoardNotFound {
+        /// The board looked for, `COLSxROWS` inner corners.
+        board: String,
+        /// Why: what was found instead.
+        reason: String,
+    },
     /// Reading or writing a document failed in the shared document layer.
     #[error(transparent)]
     Document(#[from] vbhas_motion::MotionError),

@@ -12,6 +12,9 @@
 //!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
+//! - [`detect_chessboard`]: a chessboard's inner corners in an image
+//!   ([`read_gray`] decodes PNG or JPEG), sub-pixel and consistently
+//!   ordered, with [`BoardSize::model_points`] as the matching target.
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //!
 //! # Conventions
@@ -37,6 +40,7 @@
 #![deny(missing_docs)]
 
 mod camera;
+mod detect;
 mod distortion;
 mod document;
 mod error;
@@ -47,6 +51,9 @@ mod zhang;
 pub use camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
     Camera, Intrinsics, Pose, Projection,
+};
+pub use detect::{
+    detect_chessboard, gray_from_image, read_gray, BoardSize, Chessboard, DetectParams, GrayImage32,
 };
 pub use distortion::{Distorted, Distortion};
 pub use document::{
