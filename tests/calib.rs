@@ -1,5 +1,6 @@
 //! End-to-end tests of `vbhas calib` (issue 4): Zhang's planar calibration
-//! on his 1998 data, the camera document it writes, and how it fails.
+//! on his 1998 data, the camera document it writes, and how it fails;
+//! chessboard detection on Bouguet's images.
 
 // Each test binary uses its own part of the shared helpers.
 #[allow(dead_code)]
@@ -180,4 +181,133 @@ fn calib_plane_refuses_bad_input() {
     let same = vec![zhang("data1.txt"); 3];
     fails_with(&mut plane_cmd(&same, &out), "degenerate input");
     assert!(!out.exists(), "a failed run leaves no file");
+}
+
+fn bouguet(name: &str) -> PathBuf {
+    fixture(&format!("calib/bouguet/{name}"))
+}
+
+/// A grey PNG of the given size with nothing on it.
+fn blank_png(path: &Path, w: u32, h: u32) {
+    image::GrayImage::from_pixel(w, h, image::Luma([128]))
+        .save(path)
+        .unwrap();
+}
+
+#[test]
+fn calib_detect_finds_bouguet_boards_and_carries_on_past_bad_images() {
+    let dir = scratch();
+    let blank = dir.path().join("blank.png");
+    blank_png(&blank, 640, 480);
+    let out = dir.path().join("views.json");
+    let images = [
+        bouguet("left01.jpg"),
+        blank.clone(),
+        bouguet("left02.jpg"),
+        bouguet("README.txt"),
+        bouguet("right02.jpg"),
+    ];
+    let run = vbhas()
+        .args([
+            "calib", "detect", "--board", "9x6", "--square", "30", "--unit", "mm",
+        ])
+        .args(&images)
+        .arg("-o")
+        .arg(&out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{stderr}");
+    for want in [
+        "left01.jpg: 54 corners",
+        "blank.png: no 9x6 chessboard found",
+        "README.txt: cannot decode the image",
+        "the 9x6 board in 3 of 5 images",
+    ] {
+        assert!(stderr.contains(want), "{want:?} not in {stderr}");
+    }
+    // The report: one entry per image, in order.
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["found"], 3);
+    let entries = report["images"].as_array().unwrap();
+    assert_eq!(entries.len(), 5);
+    for (entry, found) in entries.iter().zip([true, false, true, false, true]) {
+        assert_eq!(entry["found"], found, "{entry}");
+        let corners = entry["corners"].as_array().map_or(0, Vec::len);
+        assert_eq!(corners, if found { 54 } else { 0 }, "{entry}");
+    }
+    assert!(entries[1]["error"].as_str().unwrap().contains("blank.png"));
+    // The planar_views document: model in metres, one view per board found,
+    // row-major from the top-left corner (left01's board stands level).
+    let doc = PlanarViews::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(doc.views.len(), 3);
+    assert_eq!(doc.model.len(), 54);
+    assert!((doc.model[1][0] - 0.03).abs() < 1e-12 && doc.model[9] == [0.0, 0.03]);
+    let v = &doc.views[0];
+    assert!(v[1][0] > v[0][0] && v[9][1] > v[0][1], "{:?}", &v[..10]);
+    // And `calib plane` reads it. (Two left views and one right one: the
+    // chain works; this is no calibration of either camera.)
+    let cam = dir.path().join("camera.json");
+    let run = vbhas()
+        .args(["-q", "calib", "plane", "--points"])
+        .arg(&out)
+        .arg("-o")
+        .arg(&cam)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    assert!(CameraDocument::from_json(&std::fs::read(&cam).unwrap()).is_ok());
+}
+
+#[test]
+fn calib_detect_refuses_bad_input() {
+    let dir = scratch();
+    let out = dir.path().join("views.json");
+    // No image with the board: exit 1, nothing written.
+    let blank = dir.path().join("blank.png");
+    blank_png(&blank, 640, 480);
+    fails_with(
+        vbhas()
+            .args(["calib", "detect", "--board", "9x6"])
+            .arg(&blank)
+            .arg(bouguet("no-such.jpg"))
+            .arg("-o")
+            .arg(&out),
+        "no image shows the whole 9x6 board; nothing is written",
+    );
+    // A board of another size is not found, and the message says what was.
+    fails_with(
+        vbhas()
+            .args(["calib", "detect", "--board", "8x6"])
+            .arg(bouguet("left01.jpg"))
+            .arg("-o")
+            .arg(&out),
+        "left01.jpg: no 8x6 chessboard found: the largest corner grid found is 9x6",
+    );
+    // Images of different sizes.
+    let small = dir.path().join("small.png");
+    blank_png(&small, 320, 240);
+    fails_with(
+        vbhas()
+            .args(["calib", "detect", "--board", "9x6"])
+            .arg(bouguet("left01.jpg"))
+            .arg(&small)
+            .arg("-o")
+            .arg(&out),
+        "small.png: the image is 320x240 px, but",
+    );
+    assert!(!out.exists(), "a failed run leaves no file");
+    // A malformed board size is bad usage.
+    let run = vbhas()
+        .args(["calib", "detect", "--board", "9by6"])
+        .arg(bouguet("left01.jpg"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("COLSxROWS"));
 }

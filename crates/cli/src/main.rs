@@ -22,6 +22,7 @@ use std::process::ExitCode;
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
     vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
+    vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
 struct Cli {
     /// Print nothing on stderr but errors.

@@ -2,7 +2,8 @@
 //!
 //! `vbhas calib plane` runs Zhang's planar calibration on point
 //! correspondences (Zhang's text files or a `planar_views` document) and
-//! writes a `camera` document.
+//! writes a `camera` document. `vbhas calib detect` finds a chessboard's
+//! corners in images and writes the `planar_views` document `plane` reads.
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -12,8 +13,8 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use vbhas_calib::{
-    calibrate_plane, parse_points, CalibError, CameraDocument, PlanarViews, ViewReport,
-    ZhangOptions, ZhangResult,
+    calibrate_plane, detect_chessboard, parse_points, read_gray, BoardSize, CalibError,
+    CameraDocument, DetectParams, PlanarViews, ViewReport, ZhangOptions, ZhangResult,
 };
 use vbhas_motion::Unit;
 
@@ -28,6 +29,44 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 pub enum Command {
     Plane(PlaneArgs),
+    Detect(DetectArgs),
+}
+
+/// Finds a chessboard's inner corners in each image, to sub-pixel
+/// precision, and writes them as a planar_views document for `calib plane`.
+///
+/// Corners come row by row, COLS per row; the first is the board's
+/// top-left inner corner as seen, with its x axis pointing right (when
+/// the board stands on end: the ordering whose x points most to the
+/// right). The model points are (col·SQUARE, row·SQUARE) in metres. An
+/// image where the board is not found is reported on stderr and left out;
+/// the run fails only when no image has the board. All images must have
+/// one size.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
+    vbhas calib plane --points views.json --size 640x480 -o camera.json\n  \
+    vbhas calib detect left01.jpg --board 9x6 --json | jq '.images[0].corners[0]'")]
+pub struct DetectArgs {
+    /// The images (PNG or JPEG), one view each.
+    #[arg(value_name = "IMG", required = true)]
+    pub images: Vec<PathBuf>,
+    /// Inner corners COLSxROWS (a 10×7-square board has 9x6).
+    #[arg(long, value_name = "COLSxROWS")]
+    pub board: BoardSize,
+    /// Side of one square, in --unit; model points are written in metres.
+    #[arg(long, value_name = "SIZE", default_value_t = 1.0)]
+    pub square: f64,
+    /// Unit of --square (m, cm, mm, in…).
+    #[arg(long, value_name = "UNIT", default_value = "m")]
+    pub unit: Unit,
+    /// planar_views output (written atomically); stdout when absent or `-`,
+    /// unless --json is given without -o.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print the corners of every image as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -118,7 +157,141 @@ struct Report {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Plane(a) => plane(a),
+        Command::Detect(a) => detect(a),
     }
+}
+
+/// One image in the `detect --json` report; field names are part of the
+/// interface.
+#[derive(Serialize)]
+struct DetectedImage {
+    path: String,
+    found: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    height: Option<u32>,
+    /// Corner pixels, row-major, origin at the centre of the top-left pixel.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    corners: Vec<[f64; 2]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// The `detect --json` report.
+#[derive(Serialize)]
+struct DetectReport {
+    board: String,
+    cols: usize,
+    rows: usize,
+    found: usize,
+    images: Vec<DetectedImage>,
+}
+
+/// A line on stderr unless `-q`.
+fn note(message: impl std::fmt::Display) {
+    if !crate::msg::quiet() {
+        let _ = writeln!(std::io::stderr(), "vbhas: {message}");
+    }
+}
+
+fn detect(args: DetectArgs) -> anyhow::Result<()> {
+    if !(args.square.is_finite() && args.square > 0.0) {
+        return Err(usage(format!(
+            "--square must be a positive length, found {}",
+            args.square
+        )));
+    }
+    let output = match (&args.output, args.json) {
+        (None, true) => None,
+        (o, _) => Some(Output::from_arg(o.as_deref())),
+    };
+    let params = DetectParams::default();
+    let mut size: Option<(u32, u32, &Path)> = None;
+    let mut images = Vec::with_capacity(args.images.len());
+    let mut views = Vec::new();
+    for path in &args.images {
+        let name = path.display().to_string();
+        let mut entry = DetectedImage {
+            path: name.clone(),
+            found: false,
+            width: None,
+            height: None,
+            corners: Vec::new(),
+            error: None,
+        };
+        let img = match read_gray(path) {
+            Ok(img) => img,
+            Err(e) => {
+                crate::msg::warn(&e);
+                entry.error = Some(e.to_string());
+                images.push(entry);
+                continue;
+            }
+        };
+        let (w, h) = img.dimensions();
+        entry.width = Some(w);
+        entry.height = Some(h);
+        match size {
+            None => size = Some((w, h, path)),
+            // Views of different sizes cannot calibrate one camera.
+            Some((w0, h0, first)) if (w0, h0) != (w, h) => {
+                return Err(CalibError::invalid(format!(
+                    "the image is {w}x{h} px, but {} is {w0}x{h0}: all views must have one size",
+                    first.display()
+                ))
+                .in_file(path)
+                .into());
+            }
+            Some(_) => {}
+        }
+        match detect_chessboard(&img, args.board, &params) {
+            Ok(board) => {
+                note(format_args!("{name}: {} corners", board.corners.len()));
+                entry.found = true;
+                views.push(board.corners.clone());
+                entry.corners = board.corners;
+            }
+            Err(e) => {
+                let e = e.in_file(path);
+                crate::msg::warn(&e);
+                entry.error = Some(e.to_string());
+            }
+        }
+        images.push(entry);
+    }
+    let found = views.len();
+    note(format_args!(
+        "detect: the {} board in {found} of {} images",
+        args.board,
+        args.images.len()
+    ));
+    if found == 0 {
+        return Err(anyhow::anyhow!(
+            "no image shows the whole {} board; nothing is written",
+            args.board
+        ));
+    }
+    if let Some(output) = output {
+        let doc = PlanarViews {
+            model: args.board.model_points(args.square * args.unit.metres()),
+            views,
+        };
+        output.write(doc.to_json()?.as_bytes())?;
+    }
+    if args.json {
+        let report = DetectReport {
+            board: args.board.to_string(),
+            cols: args.board.cols,
+            rows: args.board.rows,
+            found,
+            images,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
 }
 
 fn read_points_file(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
