@@ -34,8 +34,19 @@
 //!    come out exactly the board's size.
 //! 5. **Sub-pixel refinement**: OpenCV's `cornerSubPix` iteration (every
 //!    gradient in a window is orthogonal to the vector from the corner;
-//!    Förstner), on the unsmoothed grey image, same window weights and
-//!    stopping rule, so results agree with OpenCV's.
+//!    Förstner), same window weights and stopping rule, with three
+//!    departures [O], each a field of [`DetectParams`]: the image is first
+//!    smoothed lightly (σ 0.8 px), each gradient is weighted by its
+//!    magnitude rather than its square (weak ones left out), and the light's
+//!    own gradient, from a quadratic fitted to the bright squares, is taken
+//!    off. OpenCV's form pulls sharp edges towards the half pixel and lets a
+//!    lighting gradient tilt every edge; on the synthetic views of
+//!    `tests/detect.rs` it leaves 0.056 px RMS where these leave 0.021 px.
+//!    Set up as OpenCV (`subpix_sigma_px` 0, `subpix_squared_weights`,
+//!    no `subpix_light_correction`) it gives OpenCV's corners to 0.001 px.
+//!    The window is OpenCV's usual 23×23, smaller where corners are closer
+//!    than 28 px (0.4 of the spacing), where OpenCV's fixed window would
+//!    take in the neighbouring corners.
 //! 6. **Ordering** (stable between views): row-major, `board.cols` corners
 //!    per row. Of the orderings a grid of that shape allows, we keep those
 //!    in which the row direction `x` and the column direction `y` turn like
@@ -119,8 +130,10 @@ impl FromStr for BoardSize {
 }
 
 /// Parameters of [`detect_chessboard`]; the defaults suit boards whose
-/// squares are 12 px or more across.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// squares are 12 px or more across. Read from JSON with missing fields
+/// taking their defaults (`vbhas calib detect --params`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DetectParams {
     /// Gaussian σ of the smoothing before the saddle response, px [O].
     pub sigma_px: f64,
@@ -163,6 +176,11 @@ pub struct DetectParams {
     /// With magnitude weights, gradients weaker than this fraction of the
     /// window's strongest are left out (noise in the flat parts) [O].
     pub subpix_gradient_floor: f64,
+    /// Take the light's own gradient off the image gradients before the
+    /// sub-pixel solve, so a lighting gradient does not move the corners
+    /// [O]; OpenCV does not. The light is a quadratic in (u, v) fitted to
+    /// the centres of the board's bright squares.
+    pub subpix_light_correction: bool,
     /// Sub-pixel iterations at most (OpenCV's usual 30).
     pub subpix_max_iterations: usize,
     /// The sub-pixel iteration stops when a step is shorter, px (OpenCV's
@@ -185,9 +203,58 @@ impl Default for DetectParams {
             subpix_sigma_px: 0.8,
             subpix_squared_weights: false,
             subpix_gradient_floor: 0.1,
+            subpix_light_correction: true,
             subpix_max_iterations: 30,
             subpix_eps_px: 0.001,
         }
+    }
+}
+
+impl DetectParams {
+    /// Checks that every length is positive and finite and every count is
+    /// non-zero.
+    ///
+    /// # Errors
+    /// [`CalibError::Invalid`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("sigma_px", self.sigma_px, false),
+            ("min_response_ratio", self.min_response_ratio, true),
+            ("ring_radius_px", self.ring_radius_px, false),
+            ("min_contrast", self.min_contrast, true),
+            ("angle_tolerance_rad", self.angle_tolerance_rad, false),
+            ("search_ratio", self.search_ratio, false),
+            ("subpix_sigma_px", self.subpix_sigma_px, true),
+            ("subpix_gradient_floor", self.subpix_gradient_floor, true),
+            ("subpix_eps_px", self.subpix_eps_px, true),
+        ];
+        for (name, v, zero_ok) in positive {
+            if !v.is_finite() || v < 0.0 || (v == 0.0 && !zero_ok) {
+                let want = if zero_ok { "0 or more" } else { "more than 0" };
+                return Err(CalibError::invalid(format!(
+                    "detector parameter {name} must be a finite number, {want}; found {v}"
+                )));
+            }
+        }
+        if self.angle_tolerance_rad >= std::f64::consts::FRAC_PI_4 || self.search_ratio >= 0.5 {
+            return Err(CalibError::invalid(
+                "detector parameters angle_tolerance_rad must be under π/4 and search_ratio under 0.5",
+            ));
+        }
+        let counts = [
+            ("nms_radius_px", self.nms_radius_px),
+            ("max_candidates", self.max_candidates),
+            ("subpix_half_window_px", self.subpix_half_window_px),
+            ("subpix_max_iterations", self.subpix_max_iterations),
+        ];
+        for (name, v) in counts {
+            if v == 0 {
+                return Err(CalibError::invalid(format!(
+                    "detector parameter {name} must be at least 1"
+                )));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -240,15 +307,16 @@ struct Candidate {
 /// Finds the inner corners of a `board` chessboard in `image`.
 ///
 /// # Errors
-/// [`CalibError::BoardNotFound`] with the reason (too few corner-like
-/// points, or the largest corner grid found and its size) when the board is
-/// not fully visible or not there; [`CalibError::Invalid`] for an image too
-/// small to hold a board.
+/// [`CalibError::BoardNotFound`] with the reason (no corner-like points,
+/// or the largest corner grid found and its size) when the board is not
+/// fully visible or not there; [`CalibError::Invalid`] for an image too
+/// small to hold a board, non-finite pixels or bad parameters.
 pub fn detect_chessboard(
     image: &GrayImage32,
     board: BoardSize,
     params: &DetectParams,
 ) -> Result<Chessboard> {
+    params.validate()?;
     let (w, h) = (image.width() as usize, image.height() as usize);
     let margin = (params.ring_radius_px.ceil() as usize + 2).max(params.nms_radius_px + 1);
     if w < 4 * margin || h < 4 * margin {
@@ -286,9 +354,15 @@ pub fn detect_chessboard(
     } else {
         raw
     };
+    let light = if params.subpix_light_correction {
+        light_from_squares(&smooth, w, h, &corners, board)
+    } else {
+        None
+    };
     let mut max_shift: f64 = 0.0;
     for c in &mut corners {
-        let refined = corner_subpix(refine_src, w, h, *c, half, params);
+        let g = light.as_ref().map_or([0.0; 2], |l| l.relative_gradient(*c));
+        let refined = corner_subpix(refine_src, w, h, *c, half, g, params);
         max_shift = max_shift.max(dist(refined, *c));
         *c = refined;
     }
@@ -824,17 +898,111 @@ fn order(cands: &[Candidate], cells: &Cells, board: BoardSize) -> Vec<usize> {
     best.map(|(_, ids)| ids).unwrap_or_default()
 }
 
+/// The light over the board: a quadratic in (u, v), fitted to the grey
+/// level at the centres of the bright squares between the corners.
+struct Light {
+    /// Coefficients of 1, x, y, x², xy, y² in normalised coordinates.
+    coef: [f64; 6],
+    centre: [f64; 2],
+    scale: f64,
+}
+
+impl Light {
+    fn terms(&self, p: [f64; 2]) -> [f64; 6] {
+        let x = (p[0] - self.centre[0]) / self.scale;
+        let y = (p[1] - self.centre[1]) / self.scale;
+        [1.0, x, y, x * x, x * y, y * y]
+    }
+
+    /// ∇L/L at pixel `p`, per pixel.
+    fn relative_gradient(&self, p: [f64; 2]) -> [f64; 2] {
+        let t = self.terms(p);
+        let c = &self.coef;
+        let l: f64 = t.iter().zip(c).map(|(a, b)| a * b).sum();
+        let (x, y) = (t[1], t[2]);
+        let lx = c[1] + 2.0 * c[3] * x + c[4] * y;
+        let ly = c[2] + c[4] * x + 2.0 * c[5] * y;
+        if l <= 0.0 {
+            return [0.0; 2];
+        }
+        [lx / (l * self.scale), ly / (l * self.scale)]
+    }
+}
+
+/// Fits [`Light`] from the squares between the ordered `corners`; `None`
+/// with too few bright squares (fewer than 6 for the quadratic) or a
+/// degenerate fit.
+fn light_from_squares(
+    smooth: &[f32],
+    w: usize,
+    h: usize,
+    corners: &[[f64; 2]],
+    board: BoardSize,
+) -> Option<Light> {
+    let mut squares: [Vec<([f64; 2], f64)>; 2] = [Vec::new(), Vec::new()];
+    for r in 0..board.rows - 1 {
+        for c in 0..board.cols - 1 {
+            let q = [
+                corners[r * board.cols + c],
+                corners[r * board.cols + c + 1],
+                corners[(r + 1) * board.cols + c],
+                corners[(r + 1) * board.cols + c + 1],
+            ];
+            let centre = [
+                q.iter().map(|p| p[0]).sum::<f64>() / 4.0,
+                q.iter().map(|p| p[1]).sum::<f64>() / 4.0,
+            ];
+            let v = bilinear(smooth, w, h, centre[0], centre[1]);
+            squares[(r + c) % 2].push((centre, v));
+        }
+    }
+    let mean = |s: &[([f64; 2], f64)]| s.iter().map(|x| x.1).sum::<f64>() / s.len().max(1) as f64;
+    let bright = if mean(&squares[0]) >= mean(&squares[1]) {
+        &squares[0]
+    } else {
+        &squares[1]
+    };
+    if bright.len() < 6 {
+        return None;
+    }
+    let n = bright.len() as f64;
+    let centre = [
+        bright.iter().map(|s| s.0[0]).sum::<f64>() / n,
+        bright.iter().map(|s| s.0[1]).sum::<f64>() / n,
+    ];
+    let scale = bright
+        .iter()
+        .map(|s| dist(s.0, centre))
+        .fold(0.0, f64::max)
+        .max(1.0);
+    let mut light = Light {
+        coef: [0.0; 6],
+        centre,
+        scale,
+    };
+    let a = nalgebra::DMatrix::from_fn(bright.len(), 6, |i, j| light.terms(bright[i].0)[j]);
+    let b = nalgebra::DVector::from_iterator(bright.len(), bright.iter().map(|s| s.1));
+    let x = a.svd(true, true).solve(&b, 1e-9).ok()?;
+    if x.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    light.coef.copy_from_slice(x.as_slice());
+    Some(light)
+}
+
 /// Step 5: OpenCV's `cornerSubPix` for one corner (imgproc/cornersubpix.cpp:
 /// window weights `exp(−(x/hw)²−(y/hw)²)`, gradients by central differences
 /// of a bilinearly resampled window around the current estimate; no dead
 /// zone). Keeps the start if the estimate leaves the image or moves further
 /// than the half-window, as OpenCV does.
+#[allow(clippy::too_many_arguments)]
 fn corner_subpix(
     img: &[f32],
     w: usize,
     h: usize,
     start: [f64; 2],
     half: usize,
+    light_gradient: [f64; 2],
     params: &DetectParams,
 ) -> [f64; 2] {
     let hw = half as isize;
@@ -861,12 +1029,22 @@ fn corner_subpix(
                 );
             }
         }
-        let grad = |i: usize, j: usize| {
+        let raw_grad = |i: usize, j: usize| {
             let (pi, pj) = (i + 1, j + 1);
             (
                 patch[pi * n + pj + 1] - patch[pi * n + pj - 1],
                 patch[(pi + 1) * n + pj] - patch[(pi - 1) * n + pj],
             )
+        };
+        // Uneven light (I = a·L, ∇I = L∇a + a∇L): the a∇L term tilts every
+        // edge normal the same way; I·∇L/L is taken off each gradient, with
+        // ∇L/L from the board-wide fit of `light_from_squares` (times 2:
+        // the differences span two pixels) [O].
+        let light = [2.0 * light_gradient[0], 2.0 * light_gradient[1]];
+        let grad = |i: usize, j: usize| {
+            let (gx, gy) = raw_grad(i, j);
+            let v = patch[(i + 1) * n + j + 1];
+            (gx - v * light[0], gy - v * light[1])
         };
         // With magnitude weights the flat parts' noise gradients would weigh
         // as much as a tenth of an edge each; they are left out.
@@ -941,6 +1119,26 @@ mod tests {
     }
 
     #[test]
+    fn bad_parameters_are_named() {
+        let p = DetectParams {
+            sigma_px: -1.0,
+            ..DetectParams::default()
+        };
+        let e = p.validate().unwrap_err().to_string();
+        assert!(e.contains("sigma_px"), "{e}");
+        let p = DetectParams {
+            subpix_half_window_px: 0,
+            ..DetectParams::default()
+        };
+        assert!(p
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("subpix_half_window_px"));
+        assert!(DetectParams::default().validate().is_ok());
+    }
+
+    #[test]
     fn model_points_are_row_major() {
         let m = BoardSize { cols: 3, rows: 3 }.model_points(0.5);
         assert_eq!(m[1], [0.5, 0.0]);
@@ -971,14 +1169,22 @@ mod tests {
                 img[y * w + x] = v as f32;
             }
         }
-        let q = corner_subpix(&img, w, h, [21.0, 19.0], 5, &DetectParams::default());
+        let q = corner_subpix(
+            &img,
+            w,
+            h,
+            [21.0, 19.0],
+            5,
+            [0.0; 2],
+            &DetectParams::default(),
+        );
         assert!(dist(q, [cx, cy]) < 0.02, "{q:?}");
         // OpenCV's squared weights pull this sharp corner by 0.08 px.
         let opencv = DetectParams {
             subpix_squared_weights: true,
             ..DetectParams::default()
         };
-        let q = corner_subpix(&img, w, h, [21.0, 19.0], 5, &opencv);
+        let q = corner_subpix(&img, w, h, [21.0, 19.0], 5, [0.0; 2], &opencv);
         assert!(dist(q, [cx, cy]) > 0.05, "{q:?}");
     }
 }

@@ -49,11 +49,15 @@ pub enum Command {
     vbhas calib detect left01.jpg --board 9x6 --json | jq '.images[0].corners[0]'")]
 pub struct DetectArgs {
     /// The images (PNG or JPEG), one view each.
-    #[arg(value_name = "IMG", required = true)]
+    #[arg(value_name = "IMG", required_unless_present = "print_params")]
     pub images: Vec<PathBuf>,
     /// Inner corners COLSxROWS (a 10×7-square board has 9x6).
-    #[arg(long, value_name = "COLSxROWS")]
-    pub board: BoardSize,
+    #[arg(
+        long,
+        value_name = "COLSxROWS",
+        required_unless_present = "print_params"
+    )]
+    pub board: Option<BoardSize>,
     /// Side of one square, in --unit; model points are written in metres.
     #[arg(long, value_name = "SIZE", default_value_t = 1.0)]
     pub square: f64,
@@ -67,6 +71,13 @@ pub struct DetectArgs {
     /// Print the corners of every image as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Detector parameters as JSON (fields as --print-params shows; missing
+    /// ones keep their defaults).
+    #[arg(long, value_name = "FILE.json")]
+    pub params: Option<PathBuf>,
+    /// Print the default detector parameters as JSON and exit.
+    #[arg(long, exclusive = true)]
+    pub print_params: bool,
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -174,6 +185,9 @@ struct DetectedImage {
     /// Corner pixels, row-major, origin at the centre of the top-left pixel.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     corners: Vec<[f64; 2]>,
+    /// Half-size of the sub-pixel window used (OpenCV's `winSize`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    subpix_half_window_px: Option<usize>,
     #[serde(skip_serializing_if = "Option::is_none")]
     error: Option<String>,
 }
@@ -196,6 +210,12 @@ fn note(message: impl std::fmt::Display) {
 }
 
 fn detect(args: DetectArgs) -> anyhow::Result<()> {
+    if args.print_params {
+        let mut text = serde_json::to_string_pretty(&DetectParams::default())?;
+        text.push('\n');
+        return Output::Stdout.write(text.as_bytes());
+    }
+    let board = args.board.context("--board is required")?;
     if !(args.square.is_finite() && args.square > 0.0) {
         return Err(usage(format!(
             "--square must be a positive length, found {}",
@@ -206,7 +226,14 @@ fn detect(args: DetectArgs) -> anyhow::Result<()> {
         (None, true) => None,
         (o, _) => Some(Output::from_arg(o.as_deref())),
     };
-    let params = DetectParams::default();
+    let params = match &args.params {
+        None => DetectParams::default(),
+        Some(path) => {
+            let bytes = crate::io::read_file(path)?;
+            serde_json::from_slice(&bytes)
+                .with_context(|| format!("{}: not detector parameters", path.display()))?
+        }
+    };
     let mut size: Option<(u32, u32, &Path)> = None;
     let mut images = Vec::with_capacity(args.images.len());
     let mut views = Vec::new();
@@ -218,6 +245,7 @@ fn detect(args: DetectArgs) -> anyhow::Result<()> {
             width: None,
             height: None,
             corners: Vec::new(),
+            subpix_half_window_px: None,
             error: None,
         };
         let img = match read_gray(path) {
@@ -245,10 +273,11 @@ fn detect(args: DetectArgs) -> anyhow::Result<()> {
             }
             Some(_) => {}
         }
-        match detect_chessboard(&img, args.board, &params) {
+        match detect_chessboard(&img, board, &params) {
             Ok(board) => {
                 note(format_args!("{name}: {} corners", board.corners.len()));
                 entry.found = true;
+                entry.subpix_half_window_px = Some(board.subpix_half_window_px);
                 views.push(board.corners.clone());
                 entry.corners = board.corners;
             }
@@ -263,27 +292,27 @@ fn detect(args: DetectArgs) -> anyhow::Result<()> {
     let found = views.len();
     note(format_args!(
         "detect: the {} board in {found} of {} images",
-        args.board,
+        board,
         args.images.len()
     ));
     if found == 0 {
         return Err(anyhow::anyhow!(
             "no image shows the whole {} board; nothing is written",
-            args.board
+            board
         ));
     }
     if let Some(output) = output {
         let doc = PlanarViews {
-            model: args.board.model_points(args.square * args.unit.metres()),
+            model: board.model_points(args.square * args.unit.metres()),
             views,
         };
         output.write(doc.to_json()?.as_bytes())?;
     }
     if args.json {
         let report = DetectReport {
-            board: args.board.to_string(),
-            cols: args.board.cols,
-            rows: args.board.rows,
+            board: board.to_string(),
+            cols: board.cols,
+            rows: board.rows,
             found,
             images,
         };
