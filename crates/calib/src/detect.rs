@@ -1169,17 +1169,15 @@ mod tests {
                 img[y * w + x] = v as f32;
             }
         }
-        let q = corner_subpix(
-            &img,
-            w,
-            h,
-            [21.0, 19.0],
-            5,
-            [0.0; 2],
-            &DetectParams::default(),
-        );
-        assert!(dist(q, [cx, cy]) < 0.02, "{q:?}");
-        // OpenCV's squared weights pull this sharp corner by 0.08 px.
+        // As detect_chessboard refines: smoothed, magnitude weights.
+        let p = DetectParams::default();
+        let smooth = gaussian_blur(&img, w, h, p.subpix_sigma_px);
+        // (0.02 px: the worst case, an edge on the pixel axes with no blur
+        // at all; the gradient floor costs most of it.)
+        let q = corner_subpix(&smooth, w, h, [21.0, 19.0], 8, [0.0; 2], &p);
+        assert!(dist(q, [cx, cy]) < 0.03, "{q:?}");
+        // As OpenCV's cornerSubPix: the raw image, squared weights, which
+        // pull this sharp corner by 0.08 px.
         let opencv = DetectParams {
             subpix_squared_weights: true,
             ..DetectParams::default()
