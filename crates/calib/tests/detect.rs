@@ -191,6 +191,17 @@ fn albedo(x: f64, y: f64) -> f64 {
 
 /// One rendered view and its exact corners.
 fn render(camera: &Camera, noise: f64, seed: u64) -> (GrayImage32, Vec<[f64; 2]>) {
+    render_lit(camera, noise, seed, 0.4)
+}
+
+/// [`render`] with the light falling to `dimmest` (of the brightest) at the
+/// top left.
+fn render_lit(
+    camera: &Camera,
+    noise: f64,
+    seed: u64,
+    dimmest: f64,
+) -> (GrayImage32, Vec<[f64; 2]>) {
     let k = camera.intrinsics;
     let rot = camera.pose.rotation();
     let rt = rot.transpose();
@@ -257,7 +268,8 @@ fn render(camera: &Camera, noise: f64, seed: u64) -> (GrayImage32, Vec<[f64; 2]>
                 s / (n * n) as f64
             };
             // Light falls off from the bottom right to the top left.
-            let light = 0.4 + 0.6 * (x as f64 + 0.5 * y as f64) / (w as f64 + 0.5 * h as f64);
+            let light = dimmest
+                + (1.0 - dimmest) * (x as f64 + 0.5 * y as f64) / (w as f64 + 0.5 * h as f64);
             let v = (a * light + noise * rng.gauss()).clamp(0.0, 1.0);
             // 8-bit, as a camera gives.
             img.put_pixel(
@@ -445,6 +457,35 @@ fn noise_free_synthetic_views_give_every_parameter_within_0_2_percent() {
         like.corner_rms_px,
         run.corner_rms_px
     );
+}
+
+#[test]
+fn turned_boards_in_steep_light_keep_their_order() {
+    let (intrinsics, distortion) = true_camera();
+    let centre = Vector3::new(4.0 * SQUARE, 2.5 * SQUARE, 0.0);
+    // Turned 60° in the image, tilted 30°, lit from 12 % to 100 %.
+    for (turn_deg, seed) in [(60.0f64, 21), (-60.0, 22)] {
+        let turn = rotation_from_vector(&Vector3::new(0.0, 0.0, turn_deg.to_radians()));
+        let tilt = rotation_from_vector(&Vector3::new(30f64.to_radians(), 0.0, 0.0));
+        let r = tilt * turn;
+        let t = Vector3::new(0.0, 0.0, 0.45) - r * centre;
+        let camera = Camera {
+            intrinsics,
+            distortion,
+            pose: Pose::from_rotation(&r, t),
+        };
+        let (img, truth) = render_lit(&camera, NOISE, seed, 0.12);
+        let found = detect_chessboard(&img, BOARD, &DetectParams::default())
+            .unwrap_or_else(|e| panic!("turn {turn_deg}°: {e}"));
+        // x still points right (cos 60° > 0): the truth's own order.
+        let worst = found
+            .corners
+            .iter()
+            .zip(&truth)
+            .map(|(c, t)| norm(sub(*c, *t)))
+            .fold(0.0, f64::max);
+        assert!(worst < 0.2, "turn {turn_deg}°: worst corner {worst:.3} px");
+    }
 }
 
 #[test]
