@@ -302,7 +302,52 @@ fn calib_detect_refuses_bad_input() {
         "small.png: the image is 320x240 px, but",
     );
     assert!(!out.exists(), "a failed run leaves no file");
-    // A malformed board size is bad usage.
+    // Detector parameters: unknown fields and bad values are refused.
+    let params = dir.path().join("params.json");
+    std::fs::write(&params, r#"{"sigma": 1.0}"#).unwrap();
+    fails_with(
+        vbhas()
+            .args(["calib", "detect", "--board", "9x6", "--params"])
+            .arg(&params)
+            .arg(bouguet("left01.jpg")),
+        "params.json: not detector parameters: unknown field `sigma`",
+    );
+    std::fs::write(&params, r#"{"subpix_half_window_px": 0}"#).unwrap();
+    fails_with(
+        vbhas()
+            .args(["calib", "detect", "--board", "9x6", "--params"])
+            .arg(&params)
+            .arg(bouguet("left01.jpg")),
+        "detector parameter subpix_half_window_px must be at least 1",
+    );
+    // --print-params gives a file --params reads.
+    let run = vbhas()
+        .args(["calib", "detect", "--print-params"])
+        .output()
+        .unwrap();
+    assert!(run.status.success());
+    std::fs::write(&params, &run.stdout).unwrap();
+    let run = vbhas()
+        .args([
+            "-q", "calib", "detect", "--board", "9x6", "--json", "--params",
+        ])
+        .arg(&params)
+        .arg(bouguet("left01.jpg"))
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    // A malformed board size or square is bad usage.
+    let run = vbhas()
+        .args(["calib", "detect", "--board", "9x6", "--square", "0"])
+        .arg(bouguet("left01.jpg"))
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--square must be a positive length"));
     let run = vbhas()
         .args(["calib", "detect", "--board", "9by6"])
         .arg(bouguet("left01.jpg"))

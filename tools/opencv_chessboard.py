@@ -2,12 +2,16 @@
 """Compare `vbhas calib detect` with OpenCV's findChessboardCorners + cornerSubPix
 (30 iterations, eps 0.001) with winSize 11x11 and with the window vbhas chose,
 by hand (pip opencv-python-headless; not a test dependency).
-Usage: tools/opencv_chessboard.py VBHAS IMG... [--board 9x6]"""
+Usage: tools/opencv_chessboard.py VBHAS IMG... [--board 9x6] [--time]
+(--time: median of 200 runs of OpenCV's detection + refinement per image.)"""
 import json, subprocess, sys, tempfile, time
 import cv2, numpy as np
 
 args = sys.argv[1:]
 board = "9x6"
+timing = "--time" in args
+if timing:
+    args.remove("--time")
 if "--board" in args:
     i = args.index("--board"); board = args[i + 1]; del args[i:i + 2]
 vbhas, images = args[0], args[1:]
@@ -51,3 +55,17 @@ for path in images:
               f"(vbhas {mine['subpix_half_window_px']}): mean diff {e.mean():.4f} px, "
               f"max {e.max():.4f} px (OpenCV-like settings: mean {el.mean():.4f}, "
               f"max {el.max():.4f}); opencv detect+subpix {ms:.1f} ms")
+    if timing:
+        win = mine["subpix_half_window_px"]
+        default_threads = cv2.getNumThreads()
+        for threads in (default_threads, 1):
+            cv2.setNumThreads(threads)
+            runs = []
+            for _ in range(200):
+                t0 = time.perf_counter()
+                ok, c0 = cv2.findChessboardCorners(g, (cols, rows))
+                cv2.cornerSubPix(g, c0, (win, win), (-1, -1), crit)
+                runs.append(time.perf_counter() - t0)
+            print(f"{path}: opencv findChessboardCorners + cornerSubPix (winSize {win}), "
+                  f"median of 200: {1e3 * sorted(runs)[100]:.2f} ms, {threads} thread(s)")
+        cv2.setNumThreads(default_threads)

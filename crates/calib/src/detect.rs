@@ -80,6 +80,8 @@ pub struct BoardSize {
 /// The fewest inner corners per side: the grid grows from a corner with a
 /// neighbour on every side.
 const MIN_BOARD_SIDE: usize = 3;
+/// The most inner corners per side [O]: far more than any printed board.
+const MAX_BOARD_SIDE: usize = 1000;
 
 impl BoardSize {
     /// Inner corners on the board.
@@ -111,18 +113,19 @@ impl fmt::Display for BoardSize {
 impl FromStr for BoardSize {
     type Err = CalibError;
 
-    /// `COLSxROWS`, inner corners, each at least 3 (`9x6`).
+    /// `COLSxROWS`, inner corners, each from 3 to 1000 (`9x6`).
     fn from_str(s: &str) -> Result<BoardSize> {
         let bad = || {
             CalibError::invalid(format!(
-                "expected a board size COLSxROWS of inner corners, each at least \
-                 {MIN_BOARD_SIDE}, such as 9x6; found '{s}'"
+                "expected a board size COLSxROWS of inner corners, each from \
+                 {MIN_BOARD_SIDE} to {MAX_BOARD_SIDE}, such as 9x6; found '{s}'"
             ))
         };
         let (c, r) = s.split_once(['x', 'X']).ok_or_else(bad)?;
         let cols: usize = c.trim().parse().map_err(|_| bad())?;
         let rows: usize = r.trim().parse().map_err(|_| bad())?;
-        if cols < MIN_BOARD_SIDE || rows < MIN_BOARD_SIDE {
+        let side = MIN_BOARD_SIDE..=MAX_BOARD_SIDE;
+        if !side.contains(&cols) || !side.contains(&rows) {
             return Err(bad());
         }
         Ok(BoardSize { cols, rows })
@@ -324,9 +327,11 @@ pub fn detect_chessboard(
             "the image is {w}x{h} px, too small to hold a chessboard"
         )));
     }
-    if board.cols < MIN_BOARD_SIDE || board.rows < MIN_BOARD_SIDE {
+    let side = MIN_BOARD_SIDE..=MAX_BOARD_SIDE;
+    if !side.contains(&board.cols) || !side.contains(&board.rows) {
         return Err(CalibError::invalid(format!(
-            "a board needs at least {MIN_BOARD_SIDE} inner corners per side, found {board}"
+            "a board needs {MIN_BOARD_SIDE} to {MAX_BOARD_SIDE} inner corners per side, \
+             found {board}"
         )));
     }
     let not_found = |reason: String| CalibError::BoardNotFound {
@@ -695,7 +700,8 @@ fn assemble_grid(
         seeds_tried += 1;
         let (r, c) = (cells.len(), cells[0].len());
         if (r == board.rows && c == board.cols) || (r == board.cols && c == board.rows) {
-            return Ok(order(cands, &cells, board));
+            return order(cands, &cells, board)
+                .ok_or_else(|| format!("the {r}x{c} corner grid found is degenerate"));
         }
         if best.is_none_or(|(br, bc)| r * c > br * bc) {
             best = Some((r, c));
@@ -846,8 +852,9 @@ fn extend(
     Some(new)
 }
 
-/// Step 6: the grid's cells in the board's row-major order.
-fn order(cands: &[Candidate], cells: &Cells, board: BoardSize) -> Vec<usize> {
+/// Step 6: the grid's cells in the board's row-major order; `None` when no
+/// ordering turns like the image axes (a grid collapsed onto a line).
+fn order(cands: &[Candidate], cells: &Cells, board: BoardSize) -> Option<Vec<usize>> {
     let (rows, cols) = (cells.len(), cells[0].len());
     let mut best: Option<(f64, Vec<usize>)> = None;
     // The eight symmetries of a rectangle: transpose or not, flip r, flip c.
@@ -893,9 +900,9 @@ fn order(cands: &[Candidate], cells: &Cells, board: BoardSize) -> Vec<usize> {
             best = Some((score, ids));
         }
     }
-    // A grid of the board's shape always has two (four if square)
-    // orderings with x × y > 0.
-    best.map(|(_, ids)| ids).unwrap_or_default()
+    // A grid of the board's shape that is not collapsed has two (four if
+    // square) orderings with x × y > 0.
+    best.map(|(_, ids)| ids)
 }
 
 /// The light over the board: a quadratic in (u, v), fitted to the grey
@@ -1112,7 +1119,16 @@ mod tests {
             "9x6".parse::<BoardSize>().unwrap(),
             BoardSize { cols: 9, rows: 6 }
         );
-        for bad in ["9", "9x", "x6", "2x6", "9x-1", "nine by six"] {
+        for bad in [
+            "9",
+            "9x",
+            "x6",
+            "2x6",
+            "9x-1",
+            "nine by six",
+            "9x99999999999999999999",
+            "9x1001",
+        ] {
             let e = bad.parse::<BoardSize>().unwrap_err().to_string();
             assert!(e.contains("COLSxROWS"), "{bad}: {e}");
         }
