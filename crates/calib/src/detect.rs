@@ -37,11 +37,12 @@
 //!    Förstner), same window weights and stopping rule, with three
 //!    departures [O], each a field of [`DetectParams`]: the image is first
 //!    smoothed lightly (σ 0.8 px), each gradient is weighted by its
-//!    magnitude rather than its square (weak ones left out), and the light's
-//!    own gradient, from a quadratic fitted to the bright squares, is taken
-//!    off. OpenCV's form pulls sharp edges towards the half pixel and lets a
-//!    lighting gradient tilt every edge; on the synthetic views of
-//!    `tests/detect.rs` it leaves 0.056 px RMS where these leave 0.021 px.
+//!    magnitude rather than its square (less a small floor, so noise in
+//!    the flat parts counts little), and the window is divided by the light,
+//!    a quadratic fitted to the bright squares. OpenCV's form pulls sharp
+//!    edges towards the half pixel and lets a lighting gradient tilt every
+//!    edge; on the noise-free synthetic views of `tests/detect.rs` it
+//!    leaves 0.056 px RMS where these leave 0.019 px.
 //!    Set up as OpenCV (`subpix_sigma_px` 0, `subpix_squared_weights`,
 //!    no `subpix_light_correction`) it gives OpenCV's corners to 0.001 px.
 //!    The window is OpenCV's usual 23×23, smaller where corners are closer
@@ -176,13 +177,15 @@ pub struct DetectParams {
     /// edge's exact position, where the squared weight pulls a sharp edge
     /// up to 0.08 px towards the nearest half pixel.
     pub subpix_squared_weights: bool,
-    /// With magnitude weights, gradients weaker than this fraction of the
-    /// window's strongest are left out (noise in the flat parts) [O].
+    /// With magnitude weights, this fraction of the window's strongest
+    /// gradient is taken off every gradient's weight, and weaker ones are
+    /// left out (noise in the flat parts) [O]. 0.05 balances noise (0.02
+    /// leaves right02.jpg 0.105 px from OpenCV) against bias (0.1 leaves
+    /// the noise-free synthetic k2 0.22 % off).
     pub subpix_gradient_floor: f64,
-    /// Take the light's own gradient off the image gradients before the
-    /// sub-pixel solve, so a lighting gradient does not move the corners
-    /// [O]; OpenCV does not. The light is a quadratic in (u, v) fitted to
-    /// the centres of the board's bright squares.
+    /// Divide each sub-pixel window by the light, a quadratic in (u, v)
+    /// fitted to the centres of the board's bright squares, so a lighting
+    /// gradient does not move the corners [O]; OpenCV does not.
     pub subpix_light_correction: bool,
     /// Sub-pixel iterations at most (OpenCV's usual 30).
     pub subpix_max_iterations: usize,
@@ -205,7 +208,7 @@ impl Default for DetectParams {
             subpix_half_window_px: 11,
             subpix_sigma_px: 0.8,
             subpix_squared_weights: false,
-            subpix_gradient_floor: 0.1,
+            subpix_gradient_floor: 0.05,
             subpix_light_correction: true,
             subpix_max_iterations: 30,
             subpix_eps_px: 0.001,
@@ -366,8 +369,7 @@ pub fn detect_chessboard(
     };
     let mut max_shift: f64 = 0.0;
     for c in &mut corners {
-        let g = light.as_ref().map_or([0.0; 2], |l| l.relative_gradient(*c));
-        let refined = corner_subpix(refine_src, w, h, *c, half, g, params);
+        let refined = corner_subpix(refine_src, w, h, *c, half, light.as_ref(), params);
         max_shift = max_shift.max(dist(refined, *c));
         *c = refined;
     }
@@ -921,18 +923,13 @@ impl Light {
         [1.0, x, y, x * x, x * y, y * y]
     }
 
-    /// ∇L/L at pixel `p`, per pixel.
-    fn relative_gradient(&self, p: [f64; 2]) -> [f64; 2] {
-        let t = self.terms(p);
-        let c = &self.coef;
-        let l: f64 = t.iter().zip(c).map(|(a, b)| a * b).sum();
-        let (x, y) = (t[1], t[2]);
-        let lx = c[1] + 2.0 * c[3] * x + c[4] * y;
-        let ly = c[2] + c[4] * x + 2.0 * c[5] * y;
-        if l <= 0.0 {
-            return [0.0; 2];
-        }
-        [lx / (l * self.scale), ly / (l * self.scale)]
+    /// The fitted grey level of a bright square at pixel `p`.
+    fn value(&self, p: [f64; 2]) -> f64 {
+        self.terms(p)
+            .iter()
+            .zip(&self.coef)
+            .map(|(a, b)| a * b)
+            .sum()
     }
 }
 
@@ -1009,7 +1006,7 @@ fn corner_subpix(
     h: usize,
     start: [f64; 2],
     half: usize,
-    light_gradient: [f64; 2],
+    light: Option<&Light>,
     params: &DetectParams,
 ) -> [f64; 2] {
     let hw = half as isize;
@@ -1025,15 +1022,20 @@ fn corner_subpix(
     let mut patch = vec![0f64; n * n];
     let mut q = start;
     for _ in 0..params.subpix_max_iterations {
+        // Uneven light (I = a·L): the window is divided by the light
+        // relative to its centre, so the pattern is point-symmetric about
+        // the corner again and the light's own gradient does not tilt the
+        // edges [O].
+        let l0 = light.map_or(1.0, |l| l.value(q));
         for i in 0..n {
             for j in 0..n {
-                patch[i * n + j] = bilinear(
-                    img,
-                    w,
-                    h,
+                let p = [
                     q[0] + (j as isize - hw - 1) as f64,
                     q[1] + (i as isize - hw - 1) as f64,
-                );
+                ];
+                let v = bilinear(img, w, h, p[0], p[1]);
+                let l = light.map_or(1.0, |l| l.value(p) / l0);
+                patch[i * n + j] = if l > 0.0 && l.is_finite() { v / l } else { v };
             }
         }
         let raw_grad = |i: usize, j: usize| {
@@ -1043,16 +1045,7 @@ fn corner_subpix(
                 patch[(pi + 1) * n + pj] - patch[(pi - 1) * n + pj],
             )
         };
-        // Uneven light (I = a·L, ∇I = L∇a + a∇L): the a∇L term tilts every
-        // edge normal the same way; I·∇L/L is taken off each gradient, with
-        // ∇L/L from the board-wide fit of `light_from_squares` (times 2:
-        // the differences span two pixels) [O].
-        let light = [2.0 * light_gradient[0], 2.0 * light_gradient[1]];
-        let grad = |i: usize, j: usize| {
-            let (gx, gy) = raw_grad(i, j);
-            let v = patch[(i + 1) * n + j + 1];
-            (gx - v * light[0], gy - v * light[1])
-        };
+        let grad = raw_grad;
         // With magnitude weights the flat parts' noise gradients would weigh
         // as much as a tenth of an edge each; they are left out.
         let floor = if params.subpix_squared_weights {
@@ -1075,10 +1068,13 @@ fn corner_subpix(
                 let mut m = mask[i] * mask[j];
                 if !params.subpix_squared_weights {
                     let g = gx.hypot(gy);
-                    if g <= floor || g <= 0.0 {
+                    if g <= floor {
                         continue;
                     }
-                    m /= g;
+                    // (|g| − floor)·n·nᵀ: the weight fades in from the
+                    // floor, so the solution moves continuously with the
+                    // window and the iteration settles.
+                    m *= (g - floor) / (g * g);
                 }
                 let (gxx, gxy, gyy) = (gx * gx * m, gx * gy * m, gy * gy * m);
                 let px = j as f64 - half as f64;
@@ -1190,7 +1186,7 @@ mod tests {
         let smooth = gaussian_blur(&img, w, h, p.subpix_sigma_px);
         // (0.02 px: the worst case, an edge on the pixel axes with no blur
         // at all; the gradient floor costs most of it.)
-        let q = corner_subpix(&smooth, w, h, [21.0, 19.0], 8, [0.0; 2], &p);
+        let q = corner_subpix(&smooth, w, h, [21.0, 19.0], 8, None, &p);
         assert!(dist(q, [cx, cy]) < 0.03, "{q:?}");
         // As OpenCV's cornerSubPix: the raw image, squared weights, which
         // pull this sharp corner by 0.08 px.
@@ -1198,7 +1194,7 @@ mod tests {
             subpix_squared_weights: true,
             ..DetectParams::default()
         };
-        let q = corner_subpix(&img, w, h, [21.0, 19.0], 5, [0.0; 2], &opencv);
+        let q = corner_subpix(&img, w, h, [21.0, 19.0], 5, None, &opencv);
         assert!(dist(q, [cx, cy]) > 0.05, "{q:?}");
     }
 }

@@ -412,8 +412,8 @@ fn synthetic_run(noise: f64, params: &DetectParams) -> SyntheticRun {
 fn synthetic_views_give_exact_corners_and_a_zhang_calibration() {
     // With image noise σ = 0.01 (2.6 grey levels): the 0.05 px and
     // 0.2 % hold for the corners, K and k1. k2 is the term the ten views
-    // determine least: its error is mostly the noise draw (0.005 % to
-    // 0.62 % over seeds 1000…5000, 0.62 % with this one), so it is held
+    // determine least: its error is mostly the noise draw (0.10 % to
+    // 0.65 % over seeds 1000…5000, 0.42 % with this one), so it is held
     // to 1 % here and to the 0.2 % without noise below.
     let run = synthetic_run(NOISE, &DetectParams::default());
     assert!(
