@@ -52,9 +52,16 @@
 //!    per row. Of the orderings a grid of that shape allows, we keep those
 //!    in which the row direction `x` and the column direction `y` turn like
 //!    the image axes (`x × y > 0` with u right, v down: the board seen from
-//!    its front, so the model's Z axis points away from the camera), and of
-//!    those the one whose `x` points most to the right. A board held level
-//!    thus starts at its top-left corner, `x` right and `y` down.
+//!    its front, so the model's Z axis points away from the camera). That
+//!    leaves two for an oblong board (`x` one way along the long side or
+//!    the other) and four for a square one. An oblong board keeps the one
+//!    whose `x` points most towards the lower right, `(1, 1)/√2`: held
+//!    level it starts at its top-left corner, `x` right, `y` down; stood on
+//!    end, `x` runs down. The choice flips only where the long side lies
+//!    along the other diagonal, 45° from both ways boards are usually held;
+//!    "most to the right" would flip at the upright board, and did between
+//!    the two cameras of Bouguet's `left02.jpg`/`right02.jpg` pair. A square
+//!    board keeps the `x` that points most to the right (it flips at 45°).
 //!
 //! Pixels: origin at the centre of the top-left pixel, u right, v down
 //! (DESIGN §2), as OpenCV's corner coordinates.
@@ -893,7 +900,13 @@ fn order(cands: &[Candidate], cells: &Cells, board: BoardSize) -> Option<Vec<usi
         if x[0] * y[1] - x[1] * y[0] <= 0.0 {
             continue;
         }
-        let score = x[0] / norm(x);
+        // The preferred direction of x; see the module doc, step 6.
+        let d = if board.cols == board.rows {
+            [1.0, 0.0]
+        } else {
+            [std::f64::consts::FRAC_1_SQRT_2; 2]
+        };
+        let score = (x[0] * d[0] + x[1] * d[1]) / norm(x);
         if best.as_ref().is_none_or(|(s, _)| score > *s) {
             let ids = (0..nr)
                 .flat_map(|r| (0..nc).map(move |c| (r, c)))

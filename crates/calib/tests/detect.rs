@@ -51,7 +51,8 @@ fn bouguet_images_give_54_corners_in_a_consistent_order() {
         assert_eq!(c.len(), 54, "{name}");
         // Every step along a row goes the way of the board's x axis, every
         // step down a column the way of its y axis; x × y > 0 (u right, v
-        // down) and x points right rather than left.
+        // down) and x points towards the lower right rather than the upper
+        // left.
         let (mut x, mut y) = ([0.0; 2], [0.0; 2]);
         for r in 0..BOARD.rows {
             let d = sub(c[r * BOARD.cols + BOARD.cols - 1], c[r * BOARD.cols]);
@@ -62,7 +63,7 @@ fn bouguet_images_give_54_corners_in_a_consistent_order() {
             y = [y[0] + d[0], y[1] + d[1]];
         }
         assert!(x[0] * y[1] - x[1] * y[0] > 0.0, "{name}: x {x:?} y {y:?}");
-        assert!(x[0] >= 0.0, "{name}: x {x:?} points left");
+        assert!(x[0] + x[1] > 0.0, "{name}: x {x:?} points up-left");
         for r in 0..BOARD.rows {
             for k in 0..BOARD.cols {
                 let p = c[r * BOARD.cols + k];
@@ -84,9 +85,9 @@ fn bouguet_images_give_54_corners_in_a_consistent_order() {
                 }
             }
         }
-        // A plane seen through Bouguet's barrel-distorted lens: a homography
-        // explains the corners to about a pixel (0.9 to 1.2 px); a swapped
-        // or misplaced corner would cost tens.
+        // A plane seen through Bouguet's barrel-distorted lenses: a
+        // homography explains the corners to 0.9 to 1.7 px; a swapped or
+        // misplaced corner would cost tens.
         let rms = homography_rms_px(&model, c);
         eprintln!(
             "{name}: {} corners, homography rms {rms:.3} px, {} candidates, window {}",
@@ -94,7 +95,7 @@ fn bouguet_images_give_54_corners_in_a_consistent_order() {
             found.candidates,
             found.subpix_half_window_px
         );
-        assert!(rms < 2.0, "{name}: homography rms {rms:.3} px");
+        assert!(rms < 3.0, "{name}: homography rms {rms:.3} px");
     }
 }
 
@@ -460,11 +461,46 @@ fn noise_free_synthetic_views_give_every_parameter_within_0_2_percent() {
 }
 
 #[test]
+fn bouguet_stereo_pair_is_ordered_alike() {
+    // left02.jpg and right02.jpg see one board from cameras 100 mm apart
+    // side by side (Bouguet: T = (−99.8, 1.1, 0.05) mm, nearly parallel):
+    // corner k of one image is corner k of the other when their rows (v)
+    // agree to a few pixels. The board stands on end, where a "most to the
+    // right" rule gave the two images opposite orders.
+    let detect = |name: &str| {
+        detect_chessboard(
+            &read_gray(&fixture(name)).unwrap(),
+            BOARD,
+            &DetectParams::default(),
+        )
+        .unwrap()
+        .corners
+    };
+    let (l, r) = (detect("left02.jpg"), detect("right02.jpg"));
+    let dv = |rr: &[[f64; 2]]| {
+        l.iter()
+            .zip(rr)
+            .map(|(a, b)| (a[1] - b[1]).abs())
+            .sum::<f64>()
+            / l.len() as f64
+    };
+    let reversed: Vec<[f64; 2]> = r.iter().rev().copied().collect();
+    let (same, flipped) = (dv(&r), dv(&reversed));
+    eprintln!("left02/right02: mean |Δv| {same:.1} px as ordered, {flipped:.1} px reversed");
+    assert!(
+        same < 0.25 * flipped,
+        "|Δv| {same:.1} px, reversed {flipped:.1} px"
+    );
+}
+
+#[test]
 fn turned_boards_in_steep_light_keep_their_order() {
     let (intrinsics, distortion) = true_camera();
     let centre = Vector3::new(4.0 * SQUARE, 2.5 * SQUARE, 0.0);
-    // Turned 60° in the image, tilted 30°, lit from 12 % to 100 %.
-    for (turn_deg, seed) in [(60.0f64, 21), (-60.0, 22)] {
+    // Turned in the image, tilted 30°, lit from 12 % to 100 %. The model's x
+    // runs at about the turn angle; the order is the truth's own while that
+    // points towards the lower right (cos + sin > 0), else reversed.
+    for (turn_deg, seed) in [(60.0f64, 21), (-30.0, 22), (-60.0, 23), (100.0, 24)] {
         let turn = rotation_from_vector(&Vector3::new(0.0, 0.0, turn_deg.to_radians()));
         let tilt = rotation_from_vector(&Vector3::new(30f64.to_radians(), 0.0, 0.0));
         let r = tilt * turn;
@@ -474,10 +510,13 @@ fn turned_boards_in_steep_light_keep_their_order() {
             distortion,
             pose: Pose::from_rotation(&r, t),
         };
-        let (img, truth) = render_lit(&camera, NOISE, seed, 0.12);
+        let (img, mut truth) = render_lit(&camera, NOISE, seed, 0.12);
+        let a = turn_deg.to_radians();
+        if a.cos() + a.sin() < 0.0 {
+            truth.reverse();
+        }
         let found = detect_chessboard(&img, BOARD, &DetectParams::default())
             .unwrap_or_else(|e| panic!("turn {turn_deg}°: {e}"));
-        // x still points right (cos 60° > 0): the truth's own order.
         let worst = found
             .corners
             .iter()

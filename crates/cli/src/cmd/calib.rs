@@ -35,13 +35,14 @@ pub enum Command {
 /// Finds a chessboard's inner corners in each image, to sub-pixel
 /// precision, and writes them as a planar_views document for `calib plane`.
 ///
-/// Corners come row by row, COLS per row; the first is the board's
-/// top-left inner corner as seen, with its x axis pointing right (when
-/// the board stands on end: the ordering whose x points most to the
-/// right). The model points are (col·SQUARE, row·SQUARE) in metres. An
-/// image where the board is not found is reported on stderr and left out;
-/// the run fails only when no image has the board. All images must have
-/// one size.
+/// Corners come row by row, COLS per row, the board seen from its front
+/// (x × y turns like the image's u × v). A board held level starts at its
+/// top-left inner corner, x right, y down; of the two orders an oblong
+/// board allows, the one whose x points most towards the lower right is
+/// taken (stood on end, x runs down). The model points are (col·SQUARE,
+/// row·SQUARE) in metres. An image where the board is not found is
+/// reported on stderr and left out; the run fails only when no image has
+/// the board. All images must have one size.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
     vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
