@@ -435,15 +435,24 @@ fn gaussian_blur(src: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
         k.iter().map(|v| (v / s) as f32).collect()
     };
     let clampi = |i: isize, n: usize| i.clamp(0, n as isize - 1) as usize;
+    let r = radius as usize;
     let mut tmp = vec![0f32; w * h];
     for y in 0..h {
         let row = &src[y * w..(y + 1) * w];
-        for x in 0..w {
+        let out = &mut tmp[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
             let mut acc = 0f32;
-            for (k, kv) in kernel.iter().enumerate() {
-                acc += kv * row[clampi(x as isize + k as isize - radius, w)];
+            if x >= r && x + r < w {
+                // Inside: no clamping (same taps, same order as below).
+                for (kv, v) in kernel.iter().zip(&row[x - r..=x + r]) {
+                    acc += kv * v;
+                }
+            } else {
+                for (k, kv) in kernel.iter().enumerate() {
+                    acc += kv * row[clampi(x as isize + k as isize - radius, w)];
+                }
             }
-            tmp[y * w + x] = acc;
+            *o = acc;
         }
     }
     let mut out = vec![0f32; w * h];
@@ -508,7 +517,20 @@ fn find_candidates(
                 continue;
             }
             // Strict maximum over earlier pixels, non-strict over later ones,
-            // so a plateau gives one peak.
+            // so a plateau gives one peak. The 3×3 neighbours first: most
+            // pixels fail there.
+            let i = y * w + x;
+            if resp[i - w - 1] >= r
+                || resp[i - w] >= r
+                || resp[i - w + 1] >= r
+                || resp[i - 1] >= r
+                || resp[i + 1] > r
+                || resp[i + w - 1] > r
+                || resp[i + w] > r
+                || resp[i + w + 1] > r
+            {
+                continue;
+            }
             let mut is_max = true;
             'win: for yy in y - n..=y + n {
                 for xx in x - n..=x + n {
