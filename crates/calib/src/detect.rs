@@ -362,10 +362,10 @@ pub fn detect_chessboard(
 
     let spacing = min_spacing(&corners, board);
     let half = ((0.4 * spacing).floor() as usize).clamp(2, params.subpix_half_window_px.max(2));
-    let sharp;
+    let lightly_smoothed;
     let refine_src: &[f32] = if params.subpix_sigma_px > 0.0 {
-        sharp = gaussian_blur(raw, w, h, params.subpix_sigma_px);
-        &sharp
+        lightly_smoothed = gaussian_blur(raw, w, h, params.subpix_sigma_px);
+        &lightly_smoothed
     } else {
         raw
     };
@@ -1034,7 +1034,6 @@ fn light_from_squares(
 /// of a bilinearly resampled window around the current estimate; no dead
 /// zone). Keeps the start if the estimate leaves the image or moves further
 /// than the half-window, as OpenCV does.
-#[allow(clippy::too_many_arguments)]
 fn corner_subpix(
     img: &[f32],
     w: usize,
