@@ -21,6 +21,9 @@
 //!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
 //!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
 //!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
+//! - [`detect_chessboard`]: a chessboard's inner corners in an image
+//!   ([`read_gray`] decodes PNG or JPEG), sub-pixel and consistently
+//!   ordered, with [`BoardSize::model_points`] as the matching target.
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //! - [`key_triangle_pose`]: the camera pose from the three key joints of
 //!   the upper trunk (book §2.1.3.1; spec 02 §3.9), every P3P solution kept.
@@ -47,6 +50,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod detect;
 mod document;
 mod error;
 pub mod lm;
@@ -59,6 +63,9 @@ mod zhang;
 // The camera model and its documents live in `vbhas_motion::camera`, shared
 // with the renderer and reconstruction (DESIGN §4); calibration re-exports
 // them so its users need one import.
+pub use detect::{
+    detect_chessboard, gray_from_image, read_gray, BoardSize, Chessboard, DetectParams, GrayImage32,
+};
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
 pub use pose::{
