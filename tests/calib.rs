@@ -790,7 +790,7 @@ fn calib_pose_reads_a_track_frame_and_refuses_bad_ones() {
     pose("11", &bad)
         .assert()
         .code(1)
-        .stderr(predicates::str::contains("no key joint Chest"));
+        .stderr(predicates::str::contains("no joint Chest"));
     assert!(!bad.exists());
 }
 
@@ -966,4 +966,110 @@ fn calib_detect_refuses_bad_input() {
         .unwrap();
     assert_eq!(run.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&run.stderr).contains("COLSxROWS"));
+}
+
+/// A track2d of one frame: the body calibration's six joints (and Head)
+/// seen by `camera` from the built-in trunk model scaled to `height`.
+fn body_track(camera: &vbhas_calib::Camera, height: f64, joints: &[&str]) -> vbhas_motion::Track2d {
+    let scale = height / 1.75;
+    let mut px = Vec::new();
+    for j in joints {
+        let p = match vbhas_calib::BODY_CALIB_JOINTS.iter().position(|b| b == j) {
+            Some(i) => vbhas_calib::BODY_CALIB_MODEL_M[i],
+            None => [0.0, 0.25],
+        };
+        let x = nalgebra::Vector3::new(p[0] * scale, p[1] * scale, 0.0);
+        px.push(Some(camera.project(&x).unwrap()));
+    }
+    let n = joints.len();
+    vbhas_motion::Track2d {
+        fps: 30.0,
+        first_frame: 0,
+        joints: joints.iter().map(|j| j.to_string()).collect(),
+        cameras: vec![vbhas_motion::CameraTrack {
+            name: "cam0".into(),
+            image_size: Some([640, 480]),
+            frames: vec![vbhas_motion::Track2dFrame {
+                px,
+                reliability: vec![1.0; n],
+                state: vec![vbhas_motion::JointState::Ok; n],
+            }],
+        }],
+    }
+}
+
+#[test]
+fn calib_body_recovers_the_camera_of_a_standing_subject() {
+    // f 800 px, 4.2 m in front of the subject, turned 15° about the
+    // vertical: exact pixels determine f, so the prior is not used.
+    let facing = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
+    let turn = nalgebra::Rotation3::from_euler_angles(0.05, 0.26, 0.0).into_inner();
+    let truth = vbhas_calib::Camera {
+        intrinsics: vbhas_calib::Intrinsics {
+            fx: 800.0,
+            fy: 800.0,
+            cx: 319.5,
+            cy: 239.5,
+            skew: 0.0,
+        },
+        distortion: vbhas_calib::Distortion::NONE,
+        pose: vbhas_calib::Pose::from_rotation(
+            &(turn * facing),
+            nalgebra::Vector3::new(0.1, 0.3, 4.2),
+        ),
+    };
+    let dir = scratch();
+    let track = dir.path().join("first.track2d.json");
+    let mut joints = vbhas_calib::BODY_CALIB_JOINTS.to_vec();
+    joints.push("Head");
+    std::fs::write(&track, body_track(&truth, 1.82, &joints).to_json().unwrap()).unwrap();
+    let out = dir.path().join("camera.json");
+    let run = vbhas()
+        .args(["calib", "body", "--height", "1.82", "--json", "-o"])
+        .arg(&out)
+        .arg(&track)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+    assert_eq!(report["f_from_prior"], false, "{report}");
+    assert!(report["rms_px"].as_f64().unwrap() < 1e-6, "{report}");
+    let cam = CameraDocument::from_json(&std::fs::read(&out).unwrap())
+        .unwrap()
+        .camera()
+        .unwrap();
+    assert!((cam.intrinsics.fx / 800.0 - 1.0).abs() < 1e-6, "{cam:?}");
+    assert!((cam.pose.t - truth.pose.t).norm() < 1e-6 * 4.2, "{cam:?}");
+    let d = cam.pose.rotation().transpose() * truth.pose.rotation();
+    assert!(((d.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos() < 1e-7);
+
+    // A track without R_Hip names it; no camera is written.
+    let short = dir.path().join("short.track2d.json");
+    std::fs::write(
+        &short,
+        body_track(&truth, 1.82, &joints[..5]).to_json().unwrap(),
+    )
+    .unwrap();
+    let out2 = dir.path().join("none.json");
+    fails_with(
+        vbhas().args(["calib", "body", "-o"]).arg(&out2).arg(&short),
+        "no joint R_Hip",
+    );
+    assert!(!out2.exists());
+    // Pixels all on one line are degenerate.
+    fails_with(
+        vbhas().args([
+            "calib",
+            "body",
+            "--size",
+            "640x480",
+            "--pixels",
+            "100,200,120,200,140,200,160,200,180,200,200,200",
+        ]),
+        "collinear",
+    );
 }

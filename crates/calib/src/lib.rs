@@ -24,6 +24,8 @@
 //! - [`detect_chessboard`]: a chessboard's inner corners in an image
 //!   ([`read_gray`] decodes PNG or JPEG), sub-pixel and consistently
 //!   ordered, with [`BoardSize::model_points`] as the matching target.
+//! - [`calibrate_body`]: the two-step calibration from the body's trunk
+//!   joints in the idle pose (book §3.2.1; spec 03-04 §3.1).
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
 //! - [`key_triangle_pose`]: the camera pose from the three key joints of
 //!   the upper trunk (book §2.1.3.1; spec 02 §3.9), every P3P solution kept.
@@ -50,6 +52,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod body;
 mod detect;
 mod document;
 mod error;
@@ -63,6 +66,9 @@ mod zhang;
 // The camera model and its documents live in `vbhas_motion::camera`, shared
 // with the renderer and reconstruction (DESIGN §4); calibration re-exports
 // them so its users need one import.
+pub use body::{
+    calibrate_body, BodyCalibOptions, BodyCalibration, BODY_CALIB_JOINTS, BODY_CALIB_MODEL_M,
+};
 pub use detect::{
     detect_chessboard, gray_from_image, read_gray, BoardSize, Chessboard, DetectParams, GrayImage32,
 };

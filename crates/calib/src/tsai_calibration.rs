@@ -461,7 +461,7 @@ fn ty_sign(
 
 /// Step 2 (eq. 4-28): `f, T_z` by least squares from the rotation and `T_y`,
 /// flipping the third column/row signs once when `f < 0` (Willson).
-fn f_and_tz(
+pub(crate) fn f_and_tz(
     mut r: Matrix3<f64>,
     ty: f64,
     xd: &[[f64; 2]],
@@ -497,6 +497,59 @@ fn f_and_tz(
     ))
 }
 
+/// Step 1 of the coplanar method (spec §3.1; eq. 3-23 with `z_w = 0`):
+/// `R` (not yet orthonormalised), `T_x`, `T_y` from sensor points `xd`
+/// relative to the principal point; `None` when the system is singular.
+pub(crate) fn coplanar_step1(
+    world: &[Vector3<f64>],
+    xd: &[[f64; 2]],
+) -> Option<(Matrix3<f64>, f64, f64)> {
+    let n = world.len();
+    let mut a = DMatrix::zeros(n, 5);
+    let mut b = DVector::zeros(n);
+    for (i, (x, d)) in world.iter().zip(xd).enumerate() {
+        let row = [d[1] * x.x, d[1] * x.y, d[1], -d[0] * x.x, -d[0] * x.y];
+        for (k, v) in row.iter().enumerate() {
+            a[(i, k)] = *v;
+        }
+        b[i] = d[0];
+    }
+    let u = least_squares(&a, &b)?;
+    let (u1, u2, u3, u4, u5) = (u[0], u[1], u[2], u[3], u[4]);
+    let sr = u1 * u1 + u2 * u2 + u4 * u4 + u5 * u5;
+    let det = u1 * u5 - u4 * u2;
+    let ty2 = if det.abs() > 1e-8 * sr {
+        (sr - (sr * sr - 4.0 * det * det).max(0.0).sqrt()) / (2.0 * det * det)
+    } else if (u1 * u1 + u2 * u2) > (u4 * u4 + u5 * u5) {
+        1.0 / (u1 * u1 + u2 * u2)
+    } else {
+        1.0 / (u4 * u4 + u5 * u5)
+    };
+    let ty_abs = ty2.sqrt();
+    let sign = ty_sign(
+        xd,
+        world,
+        |ty, x| u1 * ty * x.x + u2 * ty * x.y + u3 * ty,
+        |ty, x| u4 * ty * x.x + u5 * ty * x.y + ty,
+        ty_abs,
+    );
+    let ty = sign * ty_abs;
+    let (r1, r2, tx, r4, r5) = (u1 * ty, u2 * ty, u3 * ty, u4 * ty, u5 * ty);
+    let r3 = (1.0 - r1 * r1 - r2 * r2).max(0.0).sqrt();
+    let mut r6 = (1.0 - r4 * r4 - r5 * r5).max(0.0).sqrt();
+    if r1 * r4 + r2 * r5 > 0.0 {
+        r6 = -r6;
+    }
+    let a = Vector3::new(r1, r2, r3);
+    let b = Vector3::new(r4, r5, r6);
+    let c = a.cross(&b);
+    Some((
+        Matrix3::from_rows(&[a.transpose(), b.transpose(), c.transpose()]),
+        tx,
+        ty,
+    ))
+}
+
 /// Tsai's linear stage (spec §6.1; the coplanar form of spec §3.1).
 fn linear(
     world: &[Vector3<f64>],
@@ -513,50 +566,8 @@ fn linear(
         )
     };
     let (r, tx, ty, sx) = if coplanar {
-        let mut a = DMatrix::zeros(n, 5);
-        let mut b = DVector::zeros(n);
-        for (i, (x, d)) in world.iter().zip(&xd).enumerate() {
-            let row = [d[1] * x.x, d[1] * x.y, d[1], -d[0] * x.x, -d[0] * x.y];
-            for (k, v) in row.iter().enumerate() {
-                a[(i, k)] = *v;
-            }
-            b[i] = d[0];
-        }
-        let u = least_squares(&a, &b).ok_or_else(collinear)?;
-        let (u1, u2, u3, u4, u5) = (u[0], u[1], u[2], u[3], u[4]);
-        let sr = u1 * u1 + u2 * u2 + u4 * u4 + u5 * u5;
-        let det = u1 * u5 - u4 * u2;
-        let ty2 = if det.abs() > 1e-8 * sr {
-            (sr - (sr * sr - 4.0 * det * det).max(0.0).sqrt()) / (2.0 * det * det)
-        } else if (u1 * u1 + u2 * u2) > (u4 * u4 + u5 * u5) {
-            1.0 / (u1 * u1 + u2 * u2)
-        } else {
-            1.0 / (u4 * u4 + u5 * u5)
-        };
-        let ty_abs = ty2.sqrt();
-        let sign = ty_sign(
-            &xd,
-            world,
-            |ty, x| u1 * ty * x.x + u2 * ty * x.y + u3 * ty,
-            |ty, x| u4 * ty * x.x + u5 * ty * x.y + ty,
-            ty_abs,
-        );
-        let ty = sign * ty_abs;
-        let (r1, r2, tx, r4, r5) = (u1 * ty, u2 * ty, u3 * ty, u4 * ty, u5 * ty);
-        let r3 = (1.0 - r1 * r1 - r2 * r2).max(0.0).sqrt();
-        let mut r6 = (1.0 - r4 * r4 - r5 * r5).max(0.0).sqrt();
-        if r1 * r4 + r2 * r5 > 0.0 {
-            r6 = -r6;
-        }
-        let a = Vector3::new(r1, r2, r3);
-        let b = Vector3::new(r4, r5, r6);
-        let c = a.cross(&b);
-        (
-            Matrix3::from_rows(&[a.transpose(), b.transpose(), c.transpose()]),
-            tx,
-            ty,
-            1.0,
-        )
+        let (r, tx, ty) = coplanar_step1(world, &xd).ok_or_else(collinear)?;
+        (r, tx, ty, 1.0)
     } else {
         let mut a = DMatrix::zeros(n, 7);
         let mut b = DVector::zeros(n);

@@ -7,9 +7,11 @@
 //! Tsai's calibration (book 4.3) on one view of a target given as an
 //! `X,Y,Z,u,v` CSV; `vbhas calib stereo` finds the relative pose of two
 //! calibrated cameras and writes a `rig` document.
-//! `vbhas calib detect` finds a chessboard's
+//! `vbhas calib body` ([`body`]) calibrates from the trunk joints of a
+//! subject in the idle pose (book 3.2.1). `vbhas calib detect` finds a chessboard's
 //! corners in images and writes the `planar_views` document `plane` reads.
 
+pub mod body;
 pub mod pose;
 
 use crate::cmd::usage;
@@ -39,6 +41,7 @@ pub enum Command {
     Tsai(TsaiArgs),
     Stereo(StereoArgs),
     Pose(pose::PoseArgs),
+    Body(body::BodyArgs),
     Detect(DetectArgs),
 }
 
@@ -182,6 +185,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Command::Tsai(a) => tsai(a),
         Command::Stereo(a) => stereo(a),
         Command::Pose(a) => pose::run(a),
+        Command::Body(a) => body::run(a),
         Command::Detect(a) => detect(a),
     }
 }

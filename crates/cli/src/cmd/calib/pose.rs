@@ -106,17 +106,20 @@ fn parse_point(s: &str) -> Result<[f64; 2], String> {
     numbers(s, "CX,CY")
 }
 
-/// The pixels of `[L_Shoulder, R_Shoulder, Chest]`.
-type KeyPixels = [[f64; 2]; 3];
+/// Pixels of N named joints.
+pub(super) type JointPixels<const N: usize> = [[f64; 2]; N];
 
-/// The key joints' pixels from one frame and camera of a track, with the
-/// track's image size.
-fn pixels_from_track(
+/// The pixels of `joints` from one frame and camera of a track (its first
+/// frame and only camera by default), with the track's image size; `what`
+/// names the method in errors.
+pub(super) fn pixels_from_track<const N: usize>(
     track: &Track2d,
     name: &str,
     frame: Option<usize>,
     camera: Option<&str>,
-) -> anyhow::Result<(KeyPixels, Option<[u32; 2]>)> {
+    joints: [&str; N],
+    what: &str,
+) -> anyhow::Result<(JointPixels<N>, Option<[u32; 2]>)> {
     let cam = match camera {
         Some(c) => track.camera(c).with_context(|| {
             format!(
@@ -144,19 +147,20 @@ fn pixels_from_track(
         );
     }
     let f = &cam.frames[k - track.first_frame];
-    let missing: Vec<&str> = KEY
+    let missing: Vec<&str> = joints
         .iter()
         .copied()
         .filter(|j| track.joint_index(j).is_none())
         .collect();
     if !missing.is_empty() {
         anyhow::bail!(
-            "{name}: no key joint {} (the key triangle needs L_Shoulder, R_Shoulder, Chest)",
-            missing.join(", ")
+            "{name}: no joint {} ({what} needs {})",
+            missing.join(", "),
+            joints.join(", ")
         );
     }
-    let mut px = [[0.0; 2]; 3];
-    for (i, j) in KEY.iter().enumerate() {
+    let mut px = [[0.0; 2]; N];
+    for (i, j) in joints.iter().enumerate() {
         let idx = track.joint_index(j).unwrap_or_default();
         match (f.px[idx], f.state[idx]) {
             (Some(p), s) if s != JointState::Lost => px[i] = p,
@@ -248,7 +252,14 @@ pub fn run(args: PoseArgs) -> anyhow::Result<()> {
             };
             let name = input.name().display().to_string();
             let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(input.name()))?;
-            pixels_from_track(&track, &name, args.frame, args.camera.as_deref())?
+            pixels_from_track(
+                &track,
+                &name,
+                args.frame,
+                args.camera.as_deref(),
+                KEY,
+                "the key triangle",
+            )?
         }
         (None, Some(px)) => {
             if args.frame.is_some() || args.camera.is_some() {
