@@ -22,6 +22,14 @@ pub enum MotionDbError {
         /// The algorithm, or the window and its length in seconds.
         what: String,
     },
+    /// The motion library file refused or failed an operation.
+    #[error("{}: {message}", path.display())]
+    Library {
+        /// The library file.
+        path: std::path::PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// An argument or document does not fit the motion.
     #[error("{message}")]
     Invalid {

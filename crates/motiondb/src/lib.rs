@@ -1,9 +1,12 @@
 //! Motion data management (book ch 6): automatic segmentation of long
-//! captures into actions and key-frame extraction.
+//! captures into actions, key-frame extraction, and the motion library with
+//! content-based retrieval.
 //!
 //! # Book
 //! - §6.1: segmentation (coarse + ISOMAP/k-means; PCA, PPCA, GMM baselines); spec 06 §1.
 //! - §6.2: key-frames by layered curve simplification; spec 06 §2.
+//! - §6.3: level features, ACE key-frames (6-10), elastic match (6-11),
+//!   NN-rule clustering (6-6…6-9), the motion index tree; spec 06 §3.
 //!
 //! # Entry points
 //! - [`p45`]: the 45-D per-frame features of §6.1 ([`Features`]).
@@ -17,6 +20,11 @@
 //!   [`reconstruction_error`] compares it with the original.
 //! - [`lcs`], [`candidates`], [`bone_angles`], [`adaptive_delta`],
 //!   [`uniform_keyframes`]: the steps, for experiments.
+//! - [`Library`]: the SQLite motion library ([`Library::add`],
+//!   [`Library::query`], [`Library::merge`]); clips enter as
+//!   [`ClipFeatures::from_motion`] → [`ClipFeatures::keys`] → [`NewClip`].
+//! - [`elastic_match`], [`nearest_centre`], [`nearest_neighbour`] (the
+//!   [`Matcher`]s), [`nn_rule_clusters`], [`Tree`]: the steps of §6.3.
 //!
 //! ```
 //! use vbhas_motiondb::{adaptive_delta, AdaptiveParams};
@@ -34,8 +42,12 @@ mod error;
 pub mod features;
 mod isomap;
 mod keyframe;
+pub mod library;
 mod linalg;
+mod nnrule;
 mod refine;
+pub mod retrieval;
+pub mod tree;
 pub mod segment;
 
 pub use error::{MotionDbError, Result};
@@ -47,6 +59,16 @@ pub use keyframe::{
     KeyframeSource, Keyframes, LcsMode, ReconstructionError, RefineParams, Target, BONES,
     CENTRAL_BONE, KEYFRAMES_KIND, KEYFRAMES_VERSION, MIN_FRAMES,
 };
+pub use library::{
+    content_hash, AddReport, ClipInfo, Hit, Library, NewClip, QueryOptions, QueryResult,
+    APPLICATION_ID, SCHEMA_VERSION,
+};
+pub use nnrule::nn_rule_clusters;
+pub use retrieval::{
+    elastic_match, nearest_centre, nearest_neighbour, ClipFeatures, ClipKeys, KeySet, Level,
+    Matcher, ANALYSIS_FPS, MIN_CLIP_FRAMES,
+};
+pub use tree::Tree;
 pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};
 pub use segment::{
     segment, CoarseCurve, Cut, SegmentMethod, SegmentParams, SegmentRange, Segmentation,
