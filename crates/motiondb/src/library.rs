@@ -30,7 +30,7 @@ pub const APPLICATION_ID: i32 = 0x5642_4853;
 pub const SCHEMA_VERSION: i32 = 1;
 /// What the stored features are; a library of other features is refused
 /// (by merge) rather than mixed.
-pub const FEATURES: &str = "vbhas16 levels root7+rotvec, ACE tau=0.30*sqrt(d/3), 30 fps, f32";
+pub const FEATURES: &str = "vbhas16 levels root7+rotvec, ACE tau=0.10*sqrt(d/3), 30 fps, f32";
 /// How long a writer waits for another process's transaction.
 const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 
