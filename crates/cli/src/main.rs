@@ -22,7 +22,8 @@ use std::process::ExitCode;
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
     vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
-    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
+    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
+    vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -44,6 +45,8 @@ enum Command {
     Interp(cmd::interp::Args),
     Segment(cmd::segment::Args),
     Cut(cmd::segment::CutArgs),
+    Index(cmd::index::Args),
+    Query(cmd::index::QueryArgs),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -56,6 +59,8 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Interp(args) => cmd::interp::run(args),
         Command::Segment(args) => cmd::segment::run(args),
         Command::Cut(args) => cmd::segment::run_cut(args),
+        Command::Index(args) => cmd::index::run(args),
+        Command::Query(args) => cmd::index::run_query(args),
     }
 }
 

@@ -489,13 +489,33 @@ impl Library {
     }
 
     /// Removes clips by id (and rebuilds the tree, whose samples may have
-    /// been among them). Returns how many were there.
+    /// been among them). Returns how many were removed.
+    ///
+    /// # Errors
+    /// [`MotionDbError::Library`] naming the ids that are not in the
+    /// library; then nothing is removed.
     pub fn remove(&mut self, ids: &[i64]) -> Result<usize> {
         let path = self.path.clone();
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(sql(&path))?;
+        let mut unknown = Vec::new();
+        for &id in ids {
+            let found = tx
+                .prepare_cached("SELECT 1 FROM clips WHERE id = ?1")
+                .and_then(|mut s| s.exists([id]))
+                .map_err(sql(&path))?;
+            if !found {
+                unknown.push(id.to_string());
+            }
+        }
+        if !unknown.is_empty() {
+            return Err(lib_err(
+                &path,
+                format!("no clip with id {} (nothing removed)", unknown.join(", ")),
+            ));
+        }
         let mut n = 0;
         for id in ids {
             n += tx

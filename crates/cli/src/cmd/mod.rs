@@ -5,6 +5,7 @@
 pub mod calib;
 pub mod convert;
 pub mod fk;
+pub mod index;
 pub mod info;
 pub mod interp;
 pub mod keyframe;
