@@ -29,8 +29,16 @@ fn add(lib: &Path, files: &[PathBuf]) -> assert_cmd::assert::Assert {
 
 /// `index ls --json`: one JSON object per clip.
 fn ls(lib: &Path) -> Vec<serde_json::Value> {
-    let out = vbhas().args(["index", "ls", "--json"]).arg(lib).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = vbhas()
+        .args(["index", "ls", "--json"])
+        .arg(lib)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     stdout_of(&out)
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -45,7 +53,10 @@ fn add_then_query_finds_the_walks() {
     let clips = ls(&lib);
     assert_eq!(clips.len(), 9);
     let angry = &clips[0];
-    assert_eq!(angry["labels"], serde_json::json!(["content=13", "style=angry"]));
+    assert_eq!(
+        angry["labels"],
+        serde_json::json!(["content=13", "style=angry"])
+    );
     assert_eq!(angry["end"], 140);
     // Adding the same files again is a no-op.
     add(&lib, &xia()[..3]).success();
@@ -58,16 +69,29 @@ fn add_then_query_finds_the_walks() {
         .args(["-k", "4", "--json"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let doc: serde_json::Value = serde_json::from_str(&stdout_of(&out)).unwrap();
     assert_eq!(doc["vbhas"], "results");
     assert_eq!(doc["version"], 1);
     let ranked = doc["ranked"].as_array().unwrap();
     assert_eq!(ranked.len(), 4);
-    assert!(ranked[0]["path"].as_str().unwrap().ends_with("neutral_01_000.bvh"));
+    assert!(ranked[0]["path"]
+        .as_str()
+        .unwrap()
+        .ends_with("neutral_01_000.bvh"));
     assert!(ranked[0]["distance"].as_f64().unwrap() < 1e-9);
     for r in ranked {
-        assert!(r["labels"].as_array().unwrap().contains(&"content=01".into()), "{r}");
+        assert!(
+            r["labels"]
+                .as_array()
+                .unwrap()
+                .contains(&"content=01".into()),
+            "{r}"
+        );
     }
     // Flat search and a frame range give a table.
     vbhas()
@@ -171,10 +195,23 @@ fn label_rm_and_merge() {
         .args([id.as_str(), "run", "--remove", "style=angry"])
         .assert()
         .success();
-    assert_eq!(ls(&c)[0]["labels"], serde_json::json!(["content=13", "run"]));
-    vbhas().args(["index", "rm"]).arg(&c).args([id.as_str(), "999"]).assert().code(1);
+    assert_eq!(
+        ls(&c)[0]["labels"],
+        serde_json::json!(["content=13", "run"])
+    );
+    vbhas()
+        .args(["index", "rm"])
+        .arg(&c)
+        .args([id.as_str(), "999"])
+        .assert()
+        .code(1);
     assert_eq!(ls(&c).len(), 9, "an unknown id removes nothing");
-    vbhas().args(["index", "rm"]).arg(&c).arg(&id).assert().success();
+    vbhas()
+        .args(["index", "rm"])
+        .arg(&c)
+        .arg(&id)
+        .assert()
+        .success();
     assert_eq!(ls(&c).len(), 8);
 }
 
@@ -264,7 +301,12 @@ fn empty_library_and_too_short_query_fail_clearly() {
         .code(1)
         .stderr(predicate::str::contains("short.bvh"))
         .stderr(predicate::str::contains("shorter than one ACE key-frame"));
-    vbhas().args(["index", "rm"]).arg(&lib).arg("1").assert().success();
+    vbhas()
+        .args(["index", "rm"])
+        .arg(&lib)
+        .arg("1")
+        .assert()
+        .success();
     vbhas()
         .arg("query")
         .arg(&lib)
@@ -294,7 +336,11 @@ fn two_processes_adding_at_once_both_succeed() {
         let b = spawn(&files[4..]);
         for child in [a, b] {
             let out = child.wait_with_output().unwrap();
-            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
         }
         assert_eq!(ls(&lib).len(), 9);
     }

@@ -47,8 +47,8 @@ mod linalg;
 mod nnrule;
 mod refine;
 pub mod retrieval;
-pub mod tree;
 pub mod segment;
+pub mod tree;
 
 pub use error::{MotionDbError, Result};
 pub use features::{p45, Features, P45_DIM};
@@ -64,13 +64,13 @@ pub use library::{
     APPLICATION_ID, SCHEMA_VERSION,
 };
 pub use nnrule::nn_rule_clusters;
+pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};
 pub use retrieval::{
     elastic_match, nearest_centre, nearest_neighbour, ClipFeatures, ClipKeys, KeySet, Level,
     Matcher, ANALYSIS_FPS, MIN_CLIP_FRAMES,
 };
-pub use tree::Tree;
-pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};
 pub use segment::{
     segment, CoarseCurve, Cut, SegmentMethod, SegmentParams, SegmentRange, Segmentation,
     SEGMENTS_KIND, SEGMENTS_VERSION,
 };
+pub use tree::Tree;

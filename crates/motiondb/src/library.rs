@@ -261,7 +261,10 @@ fn check_identity(conn: &Connection, path: &Path) -> Result<bool> {
         ));
     }
     if version < 1 {
-        return Err(lib_err(path, format!("library schema version {version} is not valid")));
+        return Err(lib_err(
+            path,
+            format!("library schema version {version} is not valid"),
+        ));
     }
     Ok(true)
 }
@@ -296,7 +299,10 @@ impl Library {
     pub fn open(path: &Path, create: bool) -> Result<Library> {
         let exists = check_header(path)?;
         if !exists && !create {
-            return Err(lib_err(path, "no such library (create it with `vbhas index add`)"));
+            return Err(lib_err(
+                path,
+                "no such library (create it with `vbhas index add`)",
+            ));
         }
         if exists {
             // Look before writing anything (a WAL switch, a journal).
@@ -548,12 +554,18 @@ impl Library {
             return Err(lib_err(&path, format!("no clip with id {id}")));
         }
         for l in remove {
-            tx.execute("DELETE FROM labels WHERE clip = ?1 AND label = ?2", params![id, l])
-                .map_err(sql(&path))?;
+            tx.execute(
+                "DELETE FROM labels WHERE clip = ?1 AND label = ?2",
+                params![id, l],
+            )
+            .map_err(sql(&path))?;
         }
         for l in add {
-            tx.execute("INSERT OR IGNORE INTO labels(clip, label) VALUES (?1, ?2)", params![id, l])
-                .map_err(sql(&path))?;
+            tx.execute(
+                "INSERT OR IGNORE INTO labels(clip, label) VALUES (?1, ?2)",
+                params![id, l],
+            )
+            .map_err(sql(&path))?;
         }
         tx.commit().map_err(sql(&path))?;
         Ok(())
@@ -576,7 +588,9 @@ impl Library {
         }
         let mut st = self
             .conn
-            .prepare("SELECT id, hash, path, start, end, fps, skeleton, leaf FROM clips ORDER BY id")
+            .prepare(
+                "SELECT id, hash, path, start, end, fps, skeleton, leaf FROM clips ORDER BY id",
+            )
             .map_err(&e)?;
         let rows = st
             .query_map([], |r| {
@@ -625,7 +639,10 @@ impl Library {
     /// [`MotionDbError::Library`] for an empty library or an unreadable one.
     pub fn query(&self, query: &ClipKeys, opts: &QueryOptions) -> Result<QueryResult> {
         if self.is_empty()? {
-            return Err(lib_err(&self.path, "the library is empty: add clips with `vbhas index add`"));
+            return Err(lib_err(
+                &self.path,
+                "the library is empty: add clips with `vbhas index add`",
+            ));
         }
         let (route, mut evaluated, candidates) = if opts.flat {
             let ids: Vec<i64> = self.clips_ids()?;
@@ -685,7 +702,9 @@ impl Library {
         let e = self.err();
         let mut st = self
             .conn
-            .prepare_cached("SELECT dim, frames, features FROM keyframes WHERE clip = ?1 AND level = 0")
+            .prepare_cached(
+                "SELECT dim, frames, features FROM keyframes WHERE clip = ?1 AND level = 0",
+            )
             .map_err(&e)?;
         let mut out = Vec::with_capacity(ids.len());
         for &id in ids {
@@ -723,7 +742,9 @@ impl Library {
         };
         let tmp = dir.join(format!(
             ".{}.vbhas-merge-{}.tmp",
-            out.file_name().and_then(|n| n.to_str()).unwrap_or("library"),
+            out.file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("library"),
             std::process::id()
         ));
         let result = (|| {
@@ -837,7 +858,10 @@ fn load_keys(
             continue;
         }
         if sets.iter().any(Option::is_none) {
-            return Err(lib_err(path, format!("clip {id}: key-frames of some levels are missing")));
+            return Err(lib_err(
+                path,
+                format!("clip {id}: key-frames of some levels are missing"),
+            ));
         }
         cache.insert(
             id,
@@ -872,7 +896,10 @@ fn load_tree(conn: &Connection, path: &Path) -> Result<Tree> {
         }
         tree.nodes.push(Node {
             parent: parent.map(|p| p as usize),
-            level: u8::try_from(level).ok().filter(|l| (1..=5).contains(l)).ok_or_else(damaged)?,
+            level: u8::try_from(level)
+                .ok()
+                .filter(|l| (1..=5).contains(l))
+                .ok_or_else(damaged)?,
             samples: Vec::new(),
         });
     }
@@ -880,15 +907,26 @@ fn load_tree(conn: &Connection, path: &Path) -> Result<Tree> {
         .prepare("SELECT node, clip, child FROM samples ORDER BY node, child, clip")
         .map_err(&e)?;
     let rows = st
-        .query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, i64>(1)?, r.get::<_, i64>(2)?)))
+        .query_map([], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get::<_, i64>(1)?,
+                r.get::<_, i64>(2)?,
+            ))
+        })
         .map_err(&e)?;
     let n = tree.nodes.len() as i64;
     for row in rows {
         let (node, clip, child) = row.map_err(&e)?;
         if !(0..n).contains(&node) || !(0..n).contains(&child) {
-            return Err(lib_err(path, format!("index tree sample of node {node} is damaged")));
+            return Err(lib_err(
+                path,
+                format!("index tree sample of node {node} is damaged"),
+            ));
         }
-        tree.nodes[node as usize].samples.push((clip, child as usize));
+        tree.nodes[node as usize]
+            .samples
+            .push((clip, child as usize));
     }
     let mut st = conn
         .prepare("SELECT id, leaf FROM clips WHERE leaf IS NOT NULL")
@@ -914,7 +952,10 @@ fn rebuild_in(conn: &Connection, path: &Path) -> Result<()> {
         .map_err(&e)?;
     let mut cache = HashMap::new();
     load_keys(conn, path, &ids, &mut cache)?;
-    let clips: Vec<(i64, &ClipKeys)> = ids.iter().filter_map(|id| cache.get(id).map(|k| (*id, k))).collect();
+    let clips: Vec<(i64, &ClipKeys)> = ids
+        .iter()
+        .filter_map(|id| cache.get(id).map(|k| (*id, k)))
+        .collect();
     let tree = Tree::build(&clips);
     conn.execute_batch("DELETE FROM samples; DELETE FROM nodes; UPDATE clips SET leaf = NULL;")
         .map_err(&e)?;

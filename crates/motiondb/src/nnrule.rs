@@ -26,7 +26,11 @@ pub fn nn_rule_clusters(n: usize, delta: &[f64]) -> Vec<usize> {
     for i in 0..n {
         order.clear();
         order.extend((0..n).filter(|&j| j != i));
-        order.sort_by(|&a, &b| delta[i * n + a].total_cmp(&delta[i * n + b]).then(a.cmp(&b)));
+        order.sort_by(|&a, &b| {
+            delta[i * n + a]
+                .total_cmp(&delta[i * n + b])
+                .then(a.cmp(&b))
+        });
         for (r, &j) in order.iter().enumerate() {
             rank[i * n + j] = r + 1;
         }
@@ -157,7 +161,8 @@ mod tests {
         let mut d = vec![0.0; n * n];
         for i in 0..n {
             for j in 0..n {
-                d[i * n + j] = ((pts[i][0] - pts[j][0]).powi(2) + (pts[i][1] - pts[j][1]).powi(2)).sqrt();
+                d[i * n + j] =
+                    ((pts[i][0] - pts[j][0]).powi(2) + (pts[i][1] - pts[j][1]).powi(2)).sqrt();
             }
         }
         d

@@ -178,7 +178,8 @@ impl ClipFeatures {
             r[6] = -r[6];
         }
         // Joint pairs (left, right) by position within each level.
-        let pairs: [&[(usize, usize)]; 4] = [&[(0, 1)], &[(0, 1), (3, 4)], &[(0, 1), (3, 4)], &[(0, 1)]];
+        let pairs: [&[(usize, usize)]; 4] =
+            [&[(0, 1)], &[(0, 1), (3, 4)], &[(0, 1), (3, 4)], &[(0, 1)]];
         for l in 1..5 {
             let dim = LEVEL_DIMS[l];
             let src = &self.levels[l];
@@ -222,7 +223,9 @@ impl ClipFeatures {
                 .flat_map(|l| {
                     let d = LEVEL_DIMS[l];
                     let w = LEVEL_WEIGHTS[l].sqrt();
-                    self.levels[l][t * d..(t + 1) * d].iter().map(move |v| v * w)
+                    self.levels[l][t * d..(t + 1) * d]
+                        .iter()
+                        .map(move |v| v * w)
                 })
                 .collect(),
         }
@@ -260,8 +263,8 @@ fn root7(m16: &Motion) -> Result<Vec<f64>> {
     };
     let (root, knee, ankle) = (idx("Root")?, idx("L_Knee")?, idx("L_Ankle")?);
     let metres = sk.unit.metres();
-    let leg = ((sk.joints[knee].offset.length() + sk.joints[ankle].offset.length()) * metres)
-        .max(1e-6);
+    let leg =
+        ((sk.joints[knee].offset.length() + sk.joints[ankle].offset.length()) * metres).max(1e-6);
     let frames = m16.frames();
     let mut pose = vec![LocalTransform::default(); sk.joints.len()];
     let mut pos = Vec::with_capacity(frames);
@@ -273,7 +276,9 @@ fn root7(m16: &Motion) -> Result<Vec<f64>> {
     }
     let axes = |q: DQuat| {
         let a = q * DVec3::X;
-        let lateral = DVec3::new(a.x, 0.0, a.z).try_normalize().unwrap_or(DVec3::X);
+        let lateral = DVec3::new(a.x, 0.0, a.z)
+            .try_normalize()
+            .unwrap_or(DVec3::X);
         let forward = lateral.cross(DVec3::Y);
         (lateral, forward, q * DVec3::Y)
     };
@@ -292,7 +297,8 @@ fn root7(m16: &Motion) -> Result<Vec<f64>> {
         let steps = (b - a) as f64 * dt;
         let v = (pos[b] - pos[a]) / steps;
         let mut dyaw = heading[b] - heading[a];
-        dyaw = (dyaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        dyaw =
+            (dyaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
         let (lateral, forward, up) = axes(rot[k]);
         out.extend_from_slice(&[
             pos[k].y / leg,

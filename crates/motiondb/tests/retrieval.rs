@@ -12,9 +12,7 @@ mod common;
 
 use common::retrieval_set::{retrieval_set, Clip};
 use std::sync::OnceLock;
-use vbhas_motiondb::{
-    ClipKeys, Level, Library, Matcher, NewClip, QueryOptions,
-};
+use vbhas_motiondb::{ClipKeys, Level, Library, Matcher, NewClip, QueryOptions};
 
 struct Set {
     clips: Vec<Clip>,
@@ -58,7 +56,10 @@ fn scores(s: &Set, rank: impl Fn(usize) -> Vec<usize>) -> Scores {
     let mut t = Scores::default();
     for q in 0..n {
         let r = rank(q);
-        let rel: Vec<bool> = r.iter().map(|&i| s.clips[i].class == s.clips[q].class).collect();
+        let rel: Vec<bool> = r
+            .iter()
+            .map(|&i| s.clips[i].class == s.clips[q].class)
+            .collect();
         let p = |k: usize| rel.iter().take(k).filter(|&&x| x).count() as f64 / k as f64;
         let total = rel.iter().filter(|&&x| x).count();
         let mut hits = 0;
@@ -96,7 +97,11 @@ fn table() -> Vec<Scores> {
     let mut table = Vec::new();
     println!("| method | P@1 | P@5 | P@10 | MAP | P@10 other sources | MAP other sources |");
     println!("|---|---|---|---|---|---|---|");
-    for m in [Matcher::Elastic, Matcher::NearestCentre, Matcher::NearestNeighbour] {
+    for m in [
+        Matcher::Elastic,
+        Matcher::NearestCentre,
+        Matcher::NearestNeighbour,
+    ] {
         let all = scores(s, |q| ranking(s, q, m, false));
         let other = scores(s, |q| ranking(s, q, m, true));
         println!(
@@ -234,7 +239,11 @@ fn a_backward_walk_ranks_below_forward_walks() {
         .unwrap()
         .keys();
     let q = s.keys[walk].level(Level::Full);
-    for m in [Matcher::Elastic, Matcher::NearestCentre, Matcher::NearestNeighbour] {
+    for m in [
+        Matcher::Elastic,
+        Matcher::NearestCentre,
+        Matcher::NearestNeighbour,
+    ] {
         let d_back = m.distance(q, back.level(Level::Full));
         let forward: Vec<f64> = (0..s.clips.len())
             .filter(|&i| i != walk && s.clips[i].class == "walk")
@@ -260,8 +269,11 @@ fn a_backward_walk_ranks_below_forward_walks() {
             cmu.len()
         );
         if m == Matcher::Elastic {
-            assert_eq!(closer, forward.len(), "the backward walk outranks a forward walk");
+            assert_eq!(
+                closer,
+                forward.len(),
+                "the backward walk outranks a forward walk"
+            );
         }
     }
 }
-

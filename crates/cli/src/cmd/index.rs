@@ -79,7 +79,9 @@ pub struct AddArgs {
 
 /// List a library's clips.
 #[derive(clap::Args)]
-#[command(after_help = "Examples:\n  vbhas index ls lib.db\n  vbhas index ls lib.db --json | jq length")]
+#[command(
+    after_help = "Examples:\n  vbhas index ls lib.db\n  vbhas index ls lib.db --json | jq length"
+)]
 pub struct LsArgs {
     /// The library file.
     #[arg(value_name = "LIB.db")]
@@ -198,7 +200,9 @@ fn parse_pattern(p: &str) -> anyhow::Result<Vec<PatternPart>> {
                         "--label-pattern '{p}': two fields need a literal between them"
                     )));
                 }
-                parts.push(PatternPart::Field((!name.is_empty()).then(|| name.to_string())));
+                parts.push(PatternPart::Field(
+                    (!name.is_empty()).then(|| name.to_string()),
+                ));
                 rest = &rest[close + 1..];
             }
             Some(i) => {
@@ -269,7 +273,10 @@ impl Labeller {
     }
 
     fn labels(&self, path: &Path) -> Vec<String> {
-        let name = path.file_name().and_then(|s| s.to_str()).unwrap_or_default();
+        let name = path
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
         match self {
             Labeller::None => Vec::new(),
             Labeller::Table(t) => t
@@ -278,9 +285,15 @@ impl Labeller {
                 .cloned()
                 .unwrap_or_default(),
             Labeller::Pattern(p) => {
-                let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or_default();
+                let stem = path
+                    .file_stem()
+                    .and_then(|s| s.to_str())
+                    .unwrap_or_default();
                 match_pattern(p, stem).unwrap_or_else(|| {
-                    msg::warn(format_args!("{}: the label pattern does not match", path.display()));
+                    msg::warn(format_args!(
+                        "{}: the label pattern does not match",
+                        path.display()
+                    ));
                     Vec::new()
                 })
             }
@@ -438,7 +451,11 @@ fn ls(args: LsArgs) -> anyhow::Result<()> {
                 c.fps,
                 (c.end - c.start) as f64 / c.fps,
                 c.leaf.map_or("-".to_string(), |l| l.to_string()),
-                if c.labels.is_empty() { "-".to_string() } else { c.labels.join(",") },
+                if c.labels.is_empty() {
+                    "-".to_string()
+                } else {
+                    c.labels.join(",")
+                },
                 c.path
             ));
         }
@@ -508,11 +525,15 @@ pub fn run_query(args: QueryArgs) -> anyhow::Result<()> {
     let t = Instant::now();
     let lib = Library::open(&args.library, false)?;
     let motion = read_motion(&args.example, args.asf.as_deref(), args.unit)?;
-    let (start, end) = args.frames.map_or((0, motion.frames()), |r| r.resolve(motion.frames()));
+    let (start, end) = args
+        .frames
+        .map_or((0, motion.frames()), |r| r.resolve(motion.frames()));
     let clip = if (start, end) == (0, motion.frames()) {
         motion
     } else {
-        motion.slice(start, end).map_err(|e| e.in_file(&args.example))?
+        motion
+            .slice(start, end)
+            .map_err(|e| e.in_file(&args.example))?
     };
     let map = match &args.joint_map {
         Some(p) => Some(JointMap::read(&clip.skeleton, p)?),
@@ -562,7 +583,11 @@ pub fn run_query(args: QueryArgs) -> anyhow::Result<()> {
                 i + 1,
                 h.clip,
                 h.distance,
-                if c.labels.is_empty() { "-".to_string() } else { c.labels.join(",") },
+                if c.labels.is_empty() {
+                    "-".to_string()
+                } else {
+                    c.labels.join(",")
+                },
                 c.path,
                 c.start,
                 c.end

@@ -119,7 +119,11 @@ pub fn base_motions() -> Vec<(String, Motion)> {
         for (label, a, b) in cmu86_segments(trial) {
             let b = b.min(m.frames());
             let clip = m.slice(a, b).unwrap().resample(ANALYSIS_FPS).unwrap();
-            let class = if label == "leg_kick" { "kick".to_string() } else { label };
+            let class = if label == "leg_kick" {
+                "kick".to_string()
+            } else {
+                label
+            };
             out.push((class, clip));
         }
     }
@@ -134,8 +138,14 @@ pub fn retrieval_set() -> Vec<Clip> {
         let variants = [
             ("orig", orig.clone()),
             ("mirror", orig.mirrored()),
-            ("slow", ClipFeatures::from_motion(&warped(&m, 1.2), None).unwrap()),
-            ("fast", ClipFeatures::from_motion(&warped(&m, 0.8), None).unwrap()),
+            (
+                "slow",
+                ClipFeatures::from_motion(&warped(&m, 1.2), None).unwrap(),
+            ),
+            (
+                "fast",
+                ClipFeatures::from_motion(&warped(&m, 0.8), None).unwrap(),
+            ),
             ("noise", noisy(&orig, 0.02, base as u64 + 1)),
         ];
         for (variant, features) in variants {
