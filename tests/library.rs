@@ -300,7 +300,9 @@ fn empty_library_and_too_short_query_fail_clearly() {
         .assert()
         .code(1)
         .stderr(predicate::str::contains("short.bvh"))
-        .stderr(predicate::str::contains("shorter than one ACE key-frame"));
+        .stderr(predicate::str::contains(
+            "shorter than retrieval at 30 fps needs",
+        ));
     vbhas()
         .args(["index", "rm"])
         .arg(&lib)

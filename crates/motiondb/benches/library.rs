@@ -9,7 +9,8 @@
 //!   both together ≤ 50 ms).
 //!
 //! It prints the build time, the size on disk per 1,000 clips and the
-//! P@10 of tree and flat search over 200 queries.
+//! P@10 of tree and flat search over 200 queries. With `VBHAS_BENCH_KEEP=PATH`
+//! it also copies the 10,000-clip library to PATH (to time `vbhas query`).
 
 #[path = "../tests/common/retrieval_set.rs"]
 #[allow(dead_code)]
@@ -93,6 +94,10 @@ fn build() -> Bench {
     drop(lib);
     let size = std::fs::metadata(&path).unwrap().len()
         + std::fs::metadata(dir.path().join("library-10k.db-wal")).map_or(0, |m| m.len());
+    if let Some(keep) = std::env::var_os("VBHAS_BENCH_KEEP") {
+        // For timing `vbhas query` on the same library.
+        std::fs::copy(&path, &keep).unwrap();
+    }
     let lib = Library::open(&path, false).unwrap();
     let tree = lib.tree().unwrap();
     let leaves: Vec<usize> = (0..tree.nodes.len())

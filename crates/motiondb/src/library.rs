@@ -15,7 +15,7 @@
 //!   clips are placed by the tree descent.
 
 use crate::error::{MotionDbError, Result};
-use crate::retrieval::{ClipKeys, KeySet, Level, Matcher};
+use crate::retrieval::{elastic_match, ClipKeys, KeySet, Level, Matcher};
 use crate::tree::{Node, Route, Tree};
 use rayon::prelude::*;
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension, TransactionBehavior};
@@ -467,9 +467,8 @@ impl Library {
                 let mut set_leaf = tx
                     .prepare("UPDATE clips SET leaf = ?1 WHERE id = ?2")
                     .map_err(&e)?;
-                load_keys(&tx, &path, &sample_clips(&tree), &mut cache)?;
                 for &(c, id) in &fresh {
-                    let route = tree.descend(&c.keys, |clip| cache.get(&clip));
+                    let route = descend(&tx, &path, &tree, &c.keys, &mut cache)?;
                     if let Some(&leaf) = route.nodes.last() {
                         set_leaf.execute(params![leaf as i64, id]).map_err(&e)?;
                     }
@@ -649,11 +648,13 @@ impl Library {
             (Vec::new(), 0, ids)
         } else {
             let tree = self.tree()?;
-            let Route { nodes, matches } = {
-                let mut cache = self.cache.borrow_mut();
-                load_keys(&self.conn, &self.path, &sample_clips(&tree), &mut cache)?;
-                tree.descend(query, |c| cache.get(&c))
-            };
+            let Route { nodes, matches } = descend(
+                &self.conn,
+                &self.path,
+                &tree,
+                query,
+                &mut self.cache.borrow_mut(),
+            )?;
             let mut at = nodes.last().copied();
             let mut members = Vec::new();
             while let Some(node) = at {
@@ -808,15 +809,31 @@ fn meta_in(conn: &Connection, key: &str, path: &Path) -> Result<Option<String>> 
         .map_err(sql(path))
 }
 
-fn sample_clips(tree: &Tree) -> Vec<i64> {
-    let mut ids: Vec<i64> = tree
-        .nodes
-        .iter()
-        .flat_map(|n| n.samples.iter().map(|s| s.0))
-        .collect();
-    ids.sort_unstable();
-    ids.dedup();
-    ids
+/// The tree descent, loading each visited node's sample key-frames as it
+/// goes (and keeping them in `cache`).
+fn descend(
+    conn: &Connection,
+    path: &Path,
+    tree: &Tree,
+    query: &ClipKeys,
+    cache: &mut HashMap<i64, ClipKeys>,
+) -> Result<Route> {
+    let mut failure = None;
+    let route = tree.descend_by(|clip, level| {
+        if failure.is_some() {
+            return None;
+        }
+        if let Err(e) = load_keys(conn, path, &[clip], cache) {
+            failure = Some(e);
+            return None;
+        }
+        let k = cache.get(&clip)?;
+        Some(elastic_match(query.level(level), k.level(level)))
+    });
+    match failure {
+        Some(e) => Err(e),
+        None => Ok(route),
+    }
 }
 
 /// Loads every level's key-frames of `ids` not yet in `cache`.

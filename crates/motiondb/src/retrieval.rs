@@ -148,7 +148,7 @@ impl ClipFeatures {
             return Err(MotionDbError::TooShort {
                 frames,
                 needed: MIN_CLIP_FRAMES,
-                what: format!("one ACE key-frame of retrieval (frames at {ANALYSIS_FPS} fps)"),
+                what: format!("retrieval at {ANALYSIS_FPS} fps"),
             });
         }
         let m16 = retarget_vbhas16(&analysed, map)?;

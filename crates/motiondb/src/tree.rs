@@ -86,12 +86,21 @@ impl Tree {
     /// Descends from the root to a leaf for a motion's key-frames (spec 06
     /// §3.7): at each node, the K nearest samples under the node level's
     /// elastic match vote for their children; ties go to the child of the
-    /// nearest sample. `keys_of` gives a sample clip's key-frames.
-    pub fn descend<'k>(
+    /// nearest sample. `keys_of` gives a sample clip's key-frames (it may
+    /// load them on demand; a clip it lacks is passed over).
+    pub fn descend(
         &self,
         query: &ClipKeys,
-        keys_of: impl Fn(i64) -> Option<&'k ClipKeys>,
+        mut keys_of: impl FnMut(i64) -> Option<ClipKeys>,
     ) -> Route {
+        self.descend_by(|clip, level| {
+            keys_of(clip).map(|k| elastic_match(query.level(level), k.level(level)))
+        })
+    }
+
+    /// [`Tree::descend`] with the distance of a sample clip at a level given
+    /// by `distance`.
+    pub fn descend_by(&self, mut distance: impl FnMut(i64, Level) -> Option<f64>) -> Route {
         let mut route = Route {
             nodes: Vec::new(),
             matches: 0,
@@ -110,10 +119,7 @@ impl Tree {
             let scored: Vec<(f64, usize)> = node
                 .samples
                 .iter()
-                .filter_map(|&(clip, child)| {
-                    keys_of(clip)
-                        .map(|k| (elastic_match(query.level(level), k.level(level)), child))
-                })
+                .filter_map(|&(clip, child)| distance(clip, level).map(|d| (d, child)))
                 .collect();
             route.matches += scored.len();
             match vote(scored) {

@@ -277,3 +277,33 @@ fn a_backward_walk_ranks_below_forward_walks() {
         }
     }
 }
+
+#[test]
+fn time_warped_copies_are_much_nearer_than_other_classes() {
+    // Spec 06 §3.10 R1: D(X, X at 0.8× or 1.2× speed) ≪ D(X, another class).
+    let s = set();
+    let full = |i: usize| s.keys[i].level(Level::Full);
+    for (q, c) in s
+        .clips
+        .iter()
+        .enumerate()
+        .filter(|(_, c)| c.variant == "orig")
+    {
+        let warped: Vec<f64> = (0..s.clips.len())
+            .filter(|&i| s.clips[i].base == c.base && matches!(s.clips[i].variant, "slow" | "fast"))
+            .map(|i| Matcher::Elastic.distance(full(q), full(i)))
+            .collect();
+        let nearest_other = (0..s.clips.len())
+            .filter(|&i| s.clips[i].class != c.class)
+            .map(|i| Matcher::Elastic.distance(full(q), full(i)))
+            .fold(f64::INFINITY, f64::min);
+        for d in warped {
+            assert!(
+                d < 0.5 * nearest_other,
+                "{} base {}: warped copy at {d:.3}, another class at {nearest_other:.3}",
+                c.class,
+                c.base
+            );
+        }
+    }
+}
