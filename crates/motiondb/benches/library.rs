@@ -12,6 +12,9 @@
 //! P@10 of tree and flat search over 200 queries. With `VBHAS_BENCH_KEEP=PATH`
 //! it also copies the 10,000-clip library to PATH (to time `vbhas query`).
 
+// criterion_group! makes an undocumented public function.
+#![allow(missing_docs)]
+
 #[path = "../tests/common/retrieval_set.rs"]
 #[allow(dead_code)]
 mod retrieval_set;
