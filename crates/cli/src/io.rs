@@ -205,6 +205,20 @@ pub fn read_file(path: &Path) -> Result<Vec<u8>, MotionError> {
     })
 }
 
+/// [`read_file`], or all of stdin for `-`.
+pub fn read_file_or_stdin(path: &Path, what: &str) -> anyhow::Result<Vec<u8>> {
+    if path.as_os_str() == "-" {
+        let mut b = Vec::new();
+        std::io::stdin()
+            .lock()
+            .read_to_end(&mut b)
+            .with_context(|| format!("cannot read the {what} from stdin"))?;
+        Ok(b)
+    } else {
+        Ok(read_file(path)?)
+    }
+}
+
 /// Whether `path` ends in `.ext`, in any case.
 pub fn has_extension(path: &Path, ext: &str) -> bool {
     path.extension()

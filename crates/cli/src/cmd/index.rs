@@ -2,7 +2,7 @@
 //! query`: content-based retrieval from it.
 
 use super::{usage, FrameRange};
-use crate::io::{has_extension, read_file, Input, MotionSource, Output};
+use crate::io::{has_extension, read_file, read_file_or_stdin, Input, MotionSource, Output};
 use crate::msg;
 use anyhow::Context;
 use std::collections::HashMap;
@@ -331,14 +331,7 @@ fn add(args: AddArgs) -> anyhow::Result<()> {
     };
     let segments = match &args.segments {
         Some(p) => {
-            let text = if p.as_os_str() == "-" {
-                let mut b = Vec::new();
-                std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut b)
-                    .context("cannot read the segments document from stdin")?;
-                b
-            } else {
-                read_file(p)?
-            };
+            let text = read_file_or_stdin(p, "segments document")?;
             Some(Segmentation::from_json(&text).with_context(|| p.display().to_string())?)
         }
         None => None,

@@ -119,14 +119,7 @@ pub struct CutArgs {
 /// Runs `vbhas cut`.
 pub fn run_cut(args: CutArgs) -> anyhow::Result<()> {
     let name = args.input.source().name();
-    let text = if args.segments.as_os_str() == "-" {
-        let mut b = Vec::new();
-        std::io::Read::read_to_end(&mut std::io::stdin().lock(), &mut b)
-            .context("cannot read the segments document from stdin")?;
-        b
-    } else {
-        crate::io::read_file(&args.segments)?
-    };
+    let text = crate::io::read_file_or_stdin(&args.segments, "segments document")?;
     let seg_name = args.segments.display().to_string();
     let s = Segmentation::from_json(&text).with_context(|| seg_name.clone())?;
     let motion = args.input.read()?;
