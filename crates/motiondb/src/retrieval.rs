@@ -88,8 +88,9 @@ impl Level {
     /// The ACE distance threshold τ = 0.10·sqrt(d/3); for the full body,
     /// the same per level, weighted. Spec 06 §3.3's default is 0.30; on the
     /// retrieval set of `tests/retrieval.rs` that leaves walks 1–4
-    /// key-frames per level and MAP(EM) 0.801, where 0.10 gives 0.825 (tree
-    /// P@10 ratio 0.97 and 1.03) [ours, measured].
+    /// key-frames per level. Measured there (fixed-end EM): factor 0.05 MAP
+    /// 0.850, tree/flat P@10 1.005; 0.10 0.839, 1.027; 0.20 0.820, 0.765
+    /// [ours, measured].
     pub fn ace_threshold(self) -> f64 {
         match self {
             Level::Joints(_) => ACE_FACTOR * (self.dim() as f64 / 3.0).sqrt(),
@@ -461,9 +462,9 @@ fn frame_distance(a: &[f32], b: &[f32]) -> f64 {
 /// monotonically, ends fixed) and DB (roles swapped). The step may skip up
 /// to `max(2, ⌈(M−1)/(N−1)⌉)` frames (the spec's fix, `--dtw-skip auto`), so
 /// sequences of very different lengths still match. A one-key-frame
-/// sequence takes its nearest frame. The ends are the book's open ones, at a
-/// threshold of [`OPEN_FACTOR`] ACE thresholds (fixed where no frame is that
-/// near). Each direction is divided by its length (spec 06's `--dtw-norm
+/// sequence takes its nearest frame. The ends are fixed unless
+/// [`OPEN_FACTOR`] is finite (the book's open ends: the first and last frames
+/// of the other sequence within that many ACE thresholds). Each direction is divided by its length (spec 06's `--dtw-norm
 /// mean` [ours]): unnormalised, MAP on the retrieval set is 0.619 against
 /// 0.801 (ACE τ at 0.30). Empty sets are infinitely far.
 pub fn elastic_match(a: &KeySet, b: &KeySet) -> f64 {
@@ -516,8 +517,11 @@ fn one_way(n: usize, m: usize, open: f64, d: impl Fn(usize, usize) -> f64) -> f6
     prev[e]
 }
 
-/// The open-end threshold of [`elastic_match`], in ACE thresholds [ours].
-pub const OPEN_FACTOR: f64 = 2.0;
+/// The book's open-end threshold of [`elastic_match`], in ACE thresholds.
+/// Infinite, the spec's default: fixed ends. Measured on the retrieval set
+/// (ACE τ factor 0.10): MAP(EM) 0.825 at 2, 0.844 at 10, 0.839 fixed; kept
+/// at the default rather than tuned to one set.
+pub const OPEN_FACTOR: f64 = f64::INFINITY;
 
 /// The ACE threshold of the level with this feature dimension.
 fn threshold_of_dim(dim: usize) -> f64 {

@@ -128,13 +128,15 @@ fn elastic_match_beats_nearest_neighbour() {
 }
 
 /// Issue 6 asks for elastic match above nearest centre too. On this set it
-/// is not: MAP 0.825 vs 0.848, P@10 0.785 vs 0.809 (ACE τ = 0.10·sqrt(d/3),
-/// mean-normalised DTW, open ends at 2τ). The classes differ most in the
+/// is not: MAP 0.839 vs 0.848, P@10 0.785 vs 0.809 (ACE τ = 0.10·sqrt(d/3),
+/// mean-normalised DTW, fixed ends). Per class, EM loses on jump (P@10 0.65
+/// vs 0.87) and punch (0.68 vs 0.79), where one class joins a single action
+/// (Xia) and a several-second CMU segment repeating it. The classes differ most in the
 /// root's mean speed and turning rate, which the mean key-frame captures
 /// well and single key-frames noisily. Kept, ignored, so the gap stays
 /// visible: `cargo test -p vbhas-motiondb --test retrieval -- --ignored`.
 #[test]
-#[ignore = "fails: MAP(EM) 0.825 < MAP(NC) 0.848 on this set (issue 6 item 3 not met)"]
+#[ignore = "fails: MAP(EM) 0.839 < MAP(NC) 0.848 on this set (issue 6 item 3 not met)"]
 fn elastic_match_beats_nearest_centre() {
     let t = table();
     let (em, nc) = (t[0], t[1]);
