@@ -9,8 +9,10 @@
 //!   both together ≤ 50 ms).
 //!
 //! It prints the build time, the size on disk per 1,000 clips and the
-//! P@10 of tree and flat search over 200 queries. With `VBHAS_BENCH_KEEP=PATH`
-//! it also copies the 10,000-clip library to PATH (to time `vbhas query`).
+//! P@10 of tree and flat search over 20 queries. With
+//! `VBHAS_BENCH_LIBRARY=PATH` it keeps the library it builds at PATH, and a
+//! later run reuses it (the build takes minutes); `vbhas query PATH …` can
+//! then be timed on it too.
 
 // criterion_group! makes an undocumented public function.
 #![allow(missing_docs)]
@@ -21,11 +23,14 @@ mod retrieval_set;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use retrieval_set::{base_motions, noisy};
+use std::path::Path;
 use std::time::Instant;
 use vbhas_motiondb::retrieval::LEVEL_DIMS;
 use vbhas_motiondb::{content_hash, ClipFeatures, Library, Matcher, NewClip, QueryOptions};
 
 const CLIPS: usize = 10_000;
+/// Queries of the quality pass (every 500th clip).
+const QUERIES: usize = 20;
 
 /// `f` played `factor` times as long, by linear interpolation of its tracks.
 fn warp(f: &ClipFeatures, factor: f64) -> ClipFeatures {
@@ -56,13 +61,54 @@ struct Bench {
 }
 
 fn build() -> Bench {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("library-10k.db");
+    match std::env::var_os("VBHAS_BENCH_LIBRARY") {
+        Some(kept) if Path::new(&kept).exists() => {
+            // A library an earlier run kept: work on a copy.
+            std::fs::copy(&kept, &path).unwrap();
+        }
+        kept => make_library(&path, kept.as_deref().map(Path::new)),
+    }
+    let lib = Library::open(&path, false).unwrap();
+    let tree = lib.tree().unwrap();
+    let leaves: Vec<usize> = (0..tree.nodes.len())
+        .filter(|&n| tree.nodes[n].is_leaf())
+        .map(|n| tree.members_under(n).len())
+        .collect();
+    let size = std::fs::metadata(&path).unwrap().len();
+    println!(
+        "library: {} clips; {} nodes, {} leaves (largest {}); {:.2} MB on disk = {:.2} MB per 1,000 clips",
+        lib.len().unwrap(),
+        tree.nodes.len(),
+        leaves.len(),
+        leaves.iter().max().unwrap_or(&0),
+        size as f64 / 1e6,
+        size as f64 / 1e6 / (lib.len().unwrap() as f64 / 1000.0)
+    );
+    let clips = lib.clips().unwrap();
+    let labels = clips.iter().map(|c| (c.id, c.labels[0].clone())).collect();
+    let queries = clips
+        .iter()
+        .step_by(CLIPS / QUERIES)
+        .map(|c| (c.labels[0].clone(), lib.keys(c.id).unwrap().unwrap()))
+        .collect();
+    Bench {
+        _dir: dir,
+        lib,
+        queries,
+        labels,
+    }
+}
+
+/// Builds the 10,000-clip library at `path` (and copies it to `keep`).
+fn make_library(path: &Path, keep: Option<&Path>) {
     let t = Instant::now();
     let bases: Vec<(String, ClipFeatures)> = base_motions()
         .into_iter()
         .map(|(c, m)| (c, ClipFeatures::from_motion(&m, None).unwrap()))
         .collect();
     let mut clips = Vec::with_capacity(CLIPS);
-    let mut queries = Vec::new();
     for i in 0..CLIPS {
         let (class, base) = &bases[i % bases.len()];
         let k = i / bases.len();
@@ -73,9 +119,6 @@ fn build() -> Bench {
         }
         let f = noisy(&f, 0.02, i as u64 + 1);
         let keys = f.keys();
-        if i % 50 == 0 {
-            queries.push((class.clone(), keys.clone()));
-        }
         clips.push(NewClip {
             hash: content_hash(&[format!("bench clip {i}").as_bytes()]),
             path: format!("bench/{class}/{i:05}.bvh"),
@@ -88,45 +131,16 @@ fn build() -> Bench {
         });
     }
     let features_s = t.elapsed().as_secs_f64();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("library-10k.db");
     let t = Instant::now();
-    let mut lib = Library::open(&path, true).unwrap();
+    let mut lib = Library::open(path, true).unwrap();
     lib.add(&clips).unwrap();
-    let add_s = t.elapsed().as_secs_f64();
     drop(lib);
-    let size = std::fs::metadata(&path).unwrap().len()
-        + std::fs::metadata(dir.path().join("library-10k.db-wal")).map_or(0, |m| m.len());
-    if let Some(keep) = std::env::var_os("VBHAS_BENCH_KEEP") {
-        // For timing `vbhas query` on the same library.
-        std::fs::copy(&path, &keep).unwrap();
-    }
-    let lib = Library::open(&path, false).unwrap();
-    let tree = lib.tree().unwrap();
-    let leaves: Vec<usize> = (0..tree.nodes.len())
-        .filter(|&n| tree.nodes[n].is_leaf())
-        .map(|n| tree.members_under(n).len())
-        .collect();
     println!(
-        "library: {CLIPS} clips; features {features_s:.1} s, insert + tree {add_s:.1} s; \
-         {} nodes, {} leaves (largest {}); {:.2} MB on disk = {:.2} MB per 1,000 clips",
-        tree.nodes.len(),
-        leaves.len(),
-        leaves.iter().max().unwrap_or(&0),
-        size as f64 / 1e6,
-        size as f64 / 1e6 / (CLIPS as f64 / 1000.0)
+        "built {CLIPS} clips: features {features_s:.1} s, insert + tree {:.1} s",
+        t.elapsed().as_secs_f64()
     );
-    let labels = lib
-        .clips()
-        .unwrap()
-        .into_iter()
-        .map(|c| (c.id, c.labels[0].clone()))
-        .collect();
-    Bench {
-        _dir: dir,
-        lib,
-        queries,
-        labels,
+    if let Some(keep) = keep {
+        std::fs::copy(path, keep).unwrap();
     }
 }
 

@@ -115,8 +115,32 @@ fn table() -> Vec<Scores> {
             other.map
         );
         table.push(all);
+        println!(
+            "  {} P@10 per class: {}",
+            m.name(),
+            per_class(s, |q| ranking(s, q, m, false))
+        );
     }
     table
+}
+
+/// P@10 of each class's queries.
+fn per_class(s: &Set, rank: impl Fn(usize) -> Vec<usize>) -> String {
+    let mut per: std::collections::BTreeMap<&str, (f64, usize)> = Default::default();
+    for q in 0..s.clips.len() {
+        let r = rank(q);
+        let hits = r[..10]
+            .iter()
+            .filter(|&&i| s.clips[i].class == s.clips[q].class)
+            .count();
+        let e = per.entry(s.clips[q].class.as_str()).or_default();
+        e.0 += hits as f64 / 10.0;
+        e.1 += 1;
+    }
+    per.iter()
+        .map(|(c, (p, n))| format!("{c} {:.2}", p / *n as f64))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 #[test]
@@ -129,8 +153,8 @@ fn elastic_match_beats_nearest_neighbour() {
 
 /// Issue 6 asks for elastic match above nearest centre too. On this set it
 /// is not: MAP 0.839 vs 0.848, P@10 0.785 vs 0.809 (ACE τ = 0.10·sqrt(d/3),
-/// mean-normalised DTW, fixed ends). Per class, EM loses on jump (P@10 0.65
-/// vs 0.87) and punch (0.68 vs 0.79), where one class joins a single action
+/// mean-normalised DTW, fixed ends). Per class (printed by the table), EM
+/// loses most on jump and punch, where one class joins a single action
 /// (Xia) and a several-second CMU segment repeating it. The classes differ most in the
 /// root's mean speed and turning rate, which the mean key-frame captures
 /// well and single key-frames noisily. Kept, ignored, so the gap stays
