@@ -59,6 +59,7 @@ CREATE TABLE keyframes(
     features BLOB NOT NULL,
     PRIMARY KEY(clip, level)
 ) WITHOUT ROWID;
+CREATE INDEX clips_leaf ON clips(leaf);
 CREATE TABLE nodes(id INTEGER PRIMARY KEY, parent INTEGER, level INTEGER NOT NULL);
 CREATE TABLE samples(
     node INTEGER NOT NULL,
@@ -462,7 +463,7 @@ impl Library {
                 rebuild_in(&tx, &path)?;
                 report.rebuilt = true;
             } else {
-                let tree = load_tree(&tx, &path)?;
+                let tree = load_tree(&tx, &path, false)?;
                 let mut cache = HashMap::new();
                 let mut set_leaf = tx
                     .prepare("UPDATE clips SET leaf = ?1 WHERE id = ?2")
@@ -624,7 +625,7 @@ impl Library {
 
     /// The index tree as stored.
     pub fn tree(&self) -> Result<Tree> {
-        load_tree(&self.conn, &self.path)
+        load_tree(&self.conn, &self.path, true)
     }
 
     /// Retrieves the clips most like a query's key-frames (spec 06 §3.7):
@@ -647,7 +648,7 @@ impl Library {
             let ids: Vec<i64> = self.clips_ids()?;
             (Vec::new(), 0, ids)
         } else {
-            let tree = self.tree()?;
+            let tree = load_tree(&self.conn, &self.path, false)?;
             let Route { nodes, matches } = descend(
                 &self.conn,
                 &self.path,
@@ -658,7 +659,7 @@ impl Library {
             let mut at = nodes.last().copied();
             let mut members = Vec::new();
             while let Some(node) = at {
-                members = tree.members_under(node);
+                members = self.members_under(&tree, node)?;
                 if members.len() >= opts.k {
                     break;
                 }
@@ -683,6 +684,76 @@ impl Library {
             evaluated,
             hits,
         })
+    }
+
+    /// The clips in the leaves under `node`, in id order.
+    fn members_under(&self, tree: &Tree, node: usize) -> Result<Vec<i64>> {
+        let mut under = vec![false; tree.nodes.len()];
+        under[node] = true;
+        for i in node + 1..tree.nodes.len() {
+            if let Some(p) = tree.nodes[i].parent {
+                under[i] = under[p];
+            }
+        }
+        let mut st = self
+            .conn
+            .prepare_cached("SELECT id FROM clips WHERE leaf = ?1")
+            .map_err(self.err())?;
+        let mut out = Vec::new();
+        for (leaf, _) in tree
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(i, n)| under[*i] && n.is_leaf())
+        {
+            let ids = st
+                .query_map([leaf as i64], |r| r.get::<_, i64>(0))
+                .map_err(self.err())?;
+            for id in ids {
+                out.push(id.map_err(self.err())?);
+            }
+        }
+        out.sort_unstable();
+        Ok(out)
+    }
+
+    /// One clip, or `None` when there is no such id.
+    pub fn clip(&self, id: i64) -> Result<Option<ClipInfo>> {
+        let e = self.err();
+        let info = self
+            .conn
+            .query_row(
+                "SELECT id, hash, path, start, end, fps, skeleton, leaf FROM clips WHERE id = ?1",
+                [id],
+                |r| {
+                    Ok(ClipInfo {
+                        id: r.get(0)?,
+                        hash: r.get(1)?,
+                        path: r.get(2)?,
+                        start: r.get::<_, i64>(3)? as usize,
+                        end: r.get::<_, i64>(4)? as usize,
+                        fps: r.get(5)?,
+                        skeleton: r.get(6)?,
+                        labels: Vec::new(),
+                        leaf: r.get(7)?,
+                    })
+                },
+            )
+            .optional()
+            .map_err(&e)?;
+        let Some(mut info) = info else {
+            return Ok(None);
+        };
+        let mut st = self
+            .conn
+            .prepare_cached("SELECT label FROM labels WHERE clip = ?1 ORDER BY label")
+            .map_err(&e)?;
+        info.labels = st
+            .query_map([id], |r| r.get(0))
+            .map_err(&e)?
+            .collect::<rusqlite::Result<Vec<String>>>()
+            .map_err(&e)?;
+        Ok(Some(info))
     }
 
     fn clips_ids(&self) -> Result<Vec<i64>> {
@@ -890,7 +961,9 @@ fn load_keys(
     Ok(())
 }
 
-fn load_tree(conn: &Connection, path: &Path) -> Result<Tree> {
+/// The stored tree; with `leaves`, the leaf of every clip too (a query needs
+/// only the nodes and samples).
+fn load_tree(conn: &Connection, path: &Path, leaves: bool) -> Result<Tree> {
     let e = sql(path);
     let mut tree = Tree::default();
     let mut st = conn
@@ -944,6 +1017,9 @@ fn load_tree(conn: &Connection, path: &Path) -> Result<Tree> {
         tree.nodes[node as usize]
             .samples
             .push((clip, child as usize));
+    }
+    if !leaves {
+        return Ok(tree);
     }
     let mut st = conn
         .prepare("SELECT id, leaf FROM clips WHERE leaf IS NOT NULL")

@@ -544,16 +544,19 @@ pub fn run_query(args: QueryArgs) -> anyhow::Result<()> {
         matcher,
     };
     let r = lib.query(&keys, &opts)?;
-    let info: HashMap<i64, vbhas_motiondb::ClipInfo> =
-        lib.clips()?.into_iter().map(|c| (c.id, c)).collect();
+    // A clip removed by another process since the ranking is left out.
+    let mut hits = Vec::with_capacity(r.hits.len());
+    for h in &r.hits {
+        if let Some(c) = lib.clip(h.clip)? {
+            hits.push((h, c));
+        }
+    }
     let ms = t.elapsed().as_secs_f64() * 1e3;
     let text = if args.json {
-        let ranked: Vec<serde_json::Value> = r
-            .hits
+        let ranked: Vec<serde_json::Value> = hits
             .iter()
             .enumerate()
-            .map(|(i, h)| {
-                let c = &info[&h.clip];
+            .map(|(i, (h, c))| {
                 serde_json::json!({
                     "rank": i + 1, "clip": h.clip, "path": c.path, "start": c.start,
                     "end": c.end, "labels": c.labels, "distance": h.distance,
@@ -569,8 +572,7 @@ pub fn run_query(args: QueryArgs) -> anyhow::Result<()> {
         vbhas_motion::write_document(&body, "results", 1)?
     } else {
         let mut s = String::from("rank\tid\tdistance\tlabels\tclip\n");
-        for (i, h) in r.hits.iter().enumerate() {
-            let c = &info[&h.clip];
+        for (i, (h, c)) in hits.iter().enumerate() {
             s.push_str(&format!(
                 "{}\t{}\t{:.4}\t{}\t{}[{}:{}]\n",
                 i + 1,
