@@ -183,6 +183,8 @@ pub struct Library {
     path: PathBuf,
     /// Key-frames loaded so far (clip, level) → set.
     cache: std::cell::RefCell<HashMap<i64, ClipKeys>>,
+    /// Sample key-frames a descent loaded, by level.
+    level_cache: std::cell::RefCell<LevelCache>,
 }
 
 impl std::fmt::Debug for Library {
@@ -317,7 +319,10 @@ impl Library {
         }
         let mut conn = Connection::open(path).map_err(sql(path))?;
         conn.busy_timeout(BUSY_TIMEOUT).map_err(sql(path))?;
-        conn.execute_batch("PRAGMA foreign_keys = ON")
+        // In WAL mode, synchronous = NORMAL cannot corrupt the file; a power
+        // cut may lose the last commits, not a half of one. It spares an
+        // fsync per add (SQLite's own recommendation for WAL).
+        conn.execute_batch("PRAGMA foreign_keys = ON; PRAGMA synchronous = NORMAL;")
             .map_err(sql(path))?;
         {
             // Another process may be creating it too: decide under the lock.
@@ -345,6 +350,7 @@ impl Library {
             conn,
             path: path.to_path_buf(),
             cache: Default::default(),
+            level_cache: Default::default(),
         };
         let features = lib.meta("features")?;
         if features.as_deref() != Some(FEATURES) {
@@ -478,6 +484,7 @@ impl Library {
         }
         tx.commit().map_err(&e)?;
         self.cache.borrow_mut().clear();
+        self.level_cache.borrow_mut().clear();
         Ok(report)
     }
 
@@ -491,6 +498,7 @@ impl Library {
         rebuild_in(&tx, &path)?;
         tx.commit().map_err(sql(&path))?;
         self.cache.borrow_mut().clear();
+        self.level_cache.borrow_mut().clear();
         Ok(())
     }
 
@@ -533,6 +541,7 @@ impl Library {
         }
         tx.commit().map_err(sql(&path))?;
         self.cache.borrow_mut().clear();
+        self.level_cache.borrow_mut().clear();
         Ok(n)
     }
 
@@ -654,7 +663,7 @@ impl Library {
                 &self.path,
                 &tree,
                 query,
-                &mut self.cache.borrow_mut(),
+                &mut self.level_cache.borrow_mut(),
             )?;
             let mut at = nodes.last().copied();
             let mut members = Vec::new();
@@ -887,24 +896,57 @@ fn descend(
     path: &Path,
     tree: &Tree,
     query: &ClipKeys,
-    cache: &mut HashMap<i64, ClipKeys>,
+    cache: &mut LevelCache,
 ) -> Result<Route> {
     let mut failure = None;
     let route = tree.descend_by(|clip, level| {
         if failure.is_some() {
             return None;
         }
-        if let Err(e) = load_keys(conn, path, &[clip], cache) {
-            failure = Some(e);
-            return None;
-        }
-        let k = cache.get(&clip)?;
-        Some(elastic_match(query.level(level), k.level(level)))
+        let set = match cache.entry((clip, level.code())) {
+            std::collections::hash_map::Entry::Occupied(o) => o.into_mut(),
+            std::collections::hash_map::Entry::Vacant(v) => {
+                match load_level(conn, path, clip, level) {
+                    Ok(Some(set)) => v.insert(set),
+                    Ok(None) => return None,
+                    Err(e) => {
+                        failure = Some(e);
+                        return None;
+                    }
+                }
+            }
+        };
+        Some(elastic_match(query.level(level), set))
     });
     match failure {
         Some(e) => Err(e),
         None => Ok(route),
     }
+}
+
+/// Key-frames of single levels, by (clip, level code).
+type LevelCache = HashMap<(i64, u8), KeySet>;
+
+/// The key-frames of one level of one clip.
+fn load_level(conn: &Connection, path: &Path, id: i64, level: Level) -> Result<Option<KeySet>> {
+    let e = sql(path);
+    let mut st = conn
+        .prepare_cached(
+            "SELECT dim, frames, features FROM keyframes WHERE clip = ?1 AND level = ?2",
+        )
+        .map_err(&e)?;
+    let row = st
+        .query_row(params![id, level.code()], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get_ref(1)?.as_blob()?.to_vec(),
+                r.get_ref(2)?.as_blob()?.to_vec(),
+            ))
+        })
+        .optional()
+        .map_err(&e)?;
+    row.map(|(dim, frames, features)| keyset(path, id, dim, &frames, &features))
+        .transpose()
 }
 
 /// Loads every level's key-frames of `ids` not yet in `cache`.
