@@ -347,3 +347,34 @@ fn two_processes_adding_at_once_both_succeed() {
         assert_eq!(ls(&lib).len(), 9);
     }
 }
+
+#[test]
+fn labels_from_a_csv_table() {
+    let dir = scratch();
+    let lib = dir.path().join("lib.db");
+    let csv = dir.path().join("labels.csv");
+    std::fs::write(&csv, "file,label\nangry_13_000.bvh,run,angry\n").unwrap();
+    vbhas()
+        .args(["index", "add"])
+        .arg(&lib)
+        .args(&xia()[..2])
+        .arg("--labels")
+        .arg(&csv)
+        .assert()
+        .success();
+    let clips = ls(&lib);
+    assert_eq!(clips[0]["labels"], serde_json::json!(["angry", "run"]));
+    assert_eq!(clips[1]["labels"], serde_json::json!([]));
+    // A row without a label names the file and line.
+    std::fs::write(&csv, "file,label\nangry_13_000.bvh\n").unwrap();
+    vbhas()
+        .args(["index", "add"])
+        .arg(&lib)
+        .args(&xia()[2..3])
+        .arg("--labels")
+        .arg(&csv)
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("labels.csv:2"));
+    assert_eq!(ls(&lib).len(), 2);
+}
