@@ -6,6 +6,7 @@ pub mod calib;
 pub mod convert;
 pub mod eval;
 pub mod fk;
+pub mod index;
 pub mod info;
 pub mod interp;
 pub mod keyframe;
