@@ -22,7 +22,8 @@ use std::process::ExitCode;
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
     vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
-    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh")]
+    vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
+    vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -44,6 +45,9 @@ enum Command {
     Interp(cmd::interp::Args),
     Segment(cmd::segment::Args),
     Cut(cmd::segment::CutArgs),
+    Camera(cmd::camera::Args),
+    Render(cmd::render::Args),
+    Overlay(cmd::overlay::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -56,6 +60,9 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Interp(args) => cmd::interp::run(args),
         Command::Segment(args) => cmd::segment::run(args),
         Command::Cut(args) => cmd::segment::run_cut(args),
+        Command::Camera(args) => cmd::camera::run(args),
+        Command::Render(args) => cmd::render::run(args),
+        Command::Overlay(args) => cmd::overlay::run(args),
     }
 }
 

@@ -3,11 +3,14 @@
 //! the output. Flag types several subcommands share live here.
 
 pub mod calib;
+pub mod camera;
 pub mod convert;
 pub mod fk;
 pub mod info;
 pub mod interp;
 pub mod keyframe;
+pub mod overlay;
+pub mod render;
 pub mod segment;
 
 use crate::io::{Input, MotionSource};
