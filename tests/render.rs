@@ -1,0 +1,544 @@
+//! End-to-end tests of `vbhas camera`, `vbhas render` and `vbhas overlay`
+//! (issue 3): the truth reprojects exactly, occlusion is real, frames are
+//! deterministic, and bad input fails clearly, leaving nothing behind.
+//!
+//! Sizes stay small (tens of pixels to 160×120, a few frames) so that the
+//! suite is quick in debug.
+
+mod util;
+
+use predicates::prelude::*;
+use std::path::{Path, PathBuf};
+use util::{fixture, scratch, vbhas};
+use vbhas_motion::camera::{CameraDocument, RigDocument};
+use vbhas_motion::{JointState, Points3d, Track2d};
+
+const CLIP: &str = "cmu-misc/131_01.bvh";
+
+/// Writes a camera document with `vbhas camera` and returns its path.
+fn camera(dir: &Path, name: &str, args: &[&str]) -> PathBuf {
+    let path = dir.join(name);
+    vbhas()
+        .arg("camera")
+        .args(args)
+        .arg("-o")
+        .arg(&path)
+        .assert()
+        .success();
+    path
+}
+
+/// A camera 4 m in front of 131_01's start position (root near
+/// (0.27, 0.95, −1.85)), looking at it.
+fn front_camera(dir: &Path, size: &str, extra: &[&str]) -> PathBuf {
+    let mut args = vec![
+        "--size",
+        size,
+        "--eye",
+        "0.3,1.2,2.2",
+        "--look-at",
+        "0.27,0.95,-1.85",
+    ];
+    args.extend_from_slice(extra);
+    camera(dir, "cam.json", &args)
+}
+
+fn render(args: &[&str]) -> assert_cmd::assert::Assert {
+    vbhas().arg("render").arg(fixture(CLIP)).args(args).assert()
+}
+
+fn read<T>(path: &Path, f: fn(&[u8]) -> vbhas_motion::Result<T>) -> T {
+    f(&std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display())))
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every file under `dir`, relative, sorted, with its bytes.
+fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                ));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// Projecting truth.points3d.json through each written camera gives
+/// truth.track2d.json to 1e-9 px, through a lens with distortion, for a
+/// lone camera and for a rig.
+#[test]
+fn truth_reprojects_through_the_written_cameras() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "80x60", &["--dist", "-0.2,0.05,0.001,-0.001,0"]);
+    let out = dir.path().join("one");
+    render(&[
+        "--camera",
+        cam.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--fps",
+        "30",
+        "--frames",
+        "10:13",
+    ])
+    .success();
+    let rig = camera(
+        dir.path(),
+        "rig.json",
+        &[
+            "--size",
+            "64x48",
+            "--eye",
+            "-0.6,1.3,2.2",
+            "--eye",
+            "0.9,1.1,2.0",
+            "--look-at",
+            "0.27,0.95,-1.85",
+        ],
+    );
+    let out_rig = dir.path().join("rig");
+    render(&[
+        "--rig",
+        rig.to_str().unwrap(),
+        "--out",
+        out_rig.to_str().unwrap(),
+        "--frames",
+        "100:102",
+    ])
+    .success();
+    let mut cameras = vec![(
+        "cam0".to_string(),
+        read(&out.join("camera.json"), CameraDocument::from_json),
+        out.clone(),
+    )];
+    let rig_doc = read(&out_rig.join("rig.json"), RigDocument::from_json);
+    for c in rig_doc.cameras {
+        cameras.push((c.name, c.camera, out_rig.clone()));
+    }
+    let mut checked = 0;
+    for (name, doc, dir) in cameras {
+        let track = read(&dir.join("truth.track2d.json"), Track2d::from_json);
+        let points = read(&dir.join("truth.points3d.json"), Points3d::from_json);
+        assert_eq!(track.joints, vbhas_motion::VBHAS16_JOINTS.map(String::from));
+        assert_eq!(points.joints, track.joints);
+        let cam = doc.camera().unwrap();
+        let ct = track.cameras.iter().find(|c| c.name == name).unwrap();
+        assert_eq!(ct.image_size, doc.image_size);
+        assert_eq!(ct.frames.len(), points.frames.len());
+        for (k, (f, p)) in ct.frames.iter().zip(&points.frames).enumerate() {
+            for j in 0..16 {
+                let x = p.positions[j].unwrap();
+                let q = cam.project(&nalgebra::Vector3::new(x.x, x.y, x.z)).unwrap();
+                let t = f.px[j].unwrap();
+                let e = (q[0] - t[0]).hypot(q[1] - t[1]);
+                assert!(e < 1e-9, "{name} frame {k} joint {j}: {e:e} px");
+                assert_eq!(f.reliability[j], 1.0);
+                checked += 1;
+            }
+        }
+        // Frames are named by the motion's frame index.
+        let sub = if dir == out { dir.clone() } else { dir.join(&name) };
+        let first = track.first_frame;
+        assert!(sub.join(format!("{first:05}.png")).is_file(), "{}", sub.display());
+    }
+    assert_eq!(checked, 16 * (3 + 2 * 2));
+}
+
+/// Frame 12 of 131_01 at 30 fps, seen from the subject's right-hand side
+/// (+X) and from the other side (−X), found by inspection: the right
+/// hand hangs by the hip on the far side of the body from +X, so the right
+/// wrist is occluded there and seen from −X; the left wrist the other way
+/// round.
+#[test]
+fn hand_behind_the_torso_is_occluded() {
+    let dir = scratch();
+    let state = |eye: &str, name: &str| {
+        let cam = camera(
+            dir.path(),
+            &format!("{name}.json"),
+            &[
+                "--size",
+                "160x120",
+                "--fov-deg",
+                "40",
+                "--eye",
+                eye,
+                "--look-at",
+                "0.27,0.95,-1.85",
+            ],
+        );
+        let out = dir.path().join(name);
+        render(&[
+            "--camera",
+            cam.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--fps",
+            "30",
+            "--frames",
+            "12:13",
+        ])
+        .success();
+        let track = read(&out.join("truth.track2d.json"), Track2d::from_json);
+        let f = &track.cameras[0].frames[0];
+        let of = |j: &str| f.state[track.joints.iter().position(|n| n == j).unwrap()];
+        (of("R_Wrist"), of("L_Wrist"), of("Head"))
+    };
+    let (r, l, head) = state("3.27,1.2,-1.85", "plus_x");
+    assert_eq!(r, JointState::Occluded, "right wrist from +X");
+    assert_eq!(l, JointState::Ok, "left wrist from +X");
+    assert_eq!(head, JointState::Ok);
+    let (r, l, head) = state("-2.73,1.2,-1.85", "minus_x");
+    assert_eq!(r, JointState::Ok, "right wrist from -X");
+    assert_eq!(l, JointState::Occluded, "left wrist from -X");
+    assert_eq!(head, JointState::Ok);
+}
+
+/// Same arguments and seed: the same bytes, whatever the thread count;
+/// another seed with noise: other frames, the same truth.
+#[test]
+fn frames_are_deterministic() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "64x48", &[]);
+    let run = |name: &str, seed: &str, threads: &str| {
+        let out = dir.path().join(name);
+        vbhas()
+            .env("RAYON_NUM_THREADS", threads)
+            .arg("render")
+            .arg(fixture(CLIP))
+            .args(["--camera", cam.to_str().unwrap(), "--out"])
+            .arg(&out)
+            .args(["--frames", "300:304", "--noise", "4", "--blur"])
+            .args(["--background", "clutter", "--look", "markers", "--seed", seed])
+            .assert()
+            .success();
+        files(&out)
+    };
+    let a = run("a", "7", "1");
+    let b = run("b", "7", "3");
+    assert_eq!(a.len(), 4 + 3);
+    assert!(a == b, "same seed, different bytes");
+    let c = run("c", "8", "2");
+    let frames = |v: &[(PathBuf, Vec<u8>)]| {
+        v.iter()
+            .filter(|(p, _)| p.extension().is_some_and(|e| e == "png"))
+            .map(|(_, b)| b.clone())
+            .collect::<Vec<_>>()
+    };
+    let (fa, fc) = (frames(&a), frames(&c));
+    assert_eq!(fa.len(), 4);
+    assert!(fa.iter().zip(&fc).all(|(x, y)| x != y), "another seed, same frames");
+    let truth = |v: &[(PathBuf, Vec<u8>)]| {
+        v.iter()
+            .find(|(p, _)| p.ends_with("truth.track2d.json"))
+            .unwrap()
+            .1
+            .clone()
+    };
+    assert_eq!(truth(&a), truth(&c));
+}
+
+/// The looks differ, and the body sits on a background that is the same
+/// in every frame of the silhouette look.
+#[test]
+fn looks_and_formats() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "64x48", &[]);
+    let mut images = Vec::new();
+    for look in ["natural", "markers", "silhouette"] {
+        let out = dir.path().join(look);
+        render(&[
+            "--camera",
+            cam.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--frames",
+            "0:2",
+            "--look",
+            look,
+        ])
+        .success();
+        let img = image::open(out.join("00000.png")).unwrap().to_rgb8();
+        assert_eq!(img.dimensions(), (64, 48));
+        images.push(img);
+    }
+    assert!(images[0] != images[1] && images[1] != images[2]);
+    // The silhouette look: two colours only, the figure's and the ground's.
+    let mut colours: Vec<[u8; 3]> = images[2].pixels().map(|p| p.0).collect();
+    colours.sort();
+    colours.dedup();
+    assert_eq!(colours.len(), 2, "{colours:?}");
+    for (format, magic) in [("jpg", &[0xFF, 0xD8][..]), ("exr", &[0x76, 0x2F, 0x31, 0x01][..])] {
+        let out = dir.path().join(format);
+        render(&[
+            "--camera",
+            cam.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--frames",
+            "0:1",
+            "--format",
+            format,
+        ])
+        .success();
+        let bytes = std::fs::read(out.join(format!("00000.{format}"))).unwrap();
+        assert!(bytes.starts_with(magic), "{format}");
+    }
+}
+
+/// --contact-sheet tiles every Nth frame; --size rescales the camera.
+#[test]
+fn contact_sheet_and_size() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "640x480", &[]);
+    let out = dir.path().join("f");
+    let sheet = dir.path().join("sheet.png");
+    render(&[
+        "--camera",
+        cam.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--size",
+        "80x60",
+        "--frames",
+        "0:9",
+        "--contact-sheet",
+        sheet.to_str().unwrap(),
+        "--every",
+        "4",
+    ])
+    .success();
+    // Frames 0, 4, 8: three 80x60 tiles in a row, 2 px gaps.
+    let img = image::open(&sheet).unwrap();
+    assert_eq!((img.width(), img.height()), (3 * 80 + 4 * 2, 60 + 2 * 2));
+    let doc = read(&out.join("camera.json"), CameraDocument::from_json);
+    assert_eq!(doc.image_size, Some([80, 60]));
+    let original = read(&cam, CameraDocument::from_json);
+    assert!((doc.k[0][0] - original.k[0][0] / 8.0).abs() < 1e-9);
+    assert!((doc.k[0][2] - 39.5).abs() < 1e-9, "cx {}", doc.k[0][2]);
+}
+
+/// --follow frames a travelling subject: every root position of the whole
+/// clip projects inside the image.
+#[test]
+fn follow_keeps_the_path_in_view() {
+    let dir = scratch();
+    let clip = fixture(CLIP);
+    let cam = camera(
+        dir.path(),
+        "follow.json",
+        &[
+            "--size",
+            "320x240",
+            "--eye",
+            "3,1.5,2",
+            "--look-at",
+            "0,1,0",
+            "--follow",
+            "root",
+            clip.to_str().unwrap(),
+        ],
+    );
+    let c = read(&cam, CameraDocument::from_json).camera().unwrap();
+    let motion = util::motion(CLIP);
+    let world = vbhas_motion::world_positions(&motion);
+    let n = motion.skeleton.joints.len();
+    for row in world.chunks(n) {
+        let p = row[0];
+        let q = c.project(&nalgebra::Vector3::new(p.x, p.y, p.z)).unwrap();
+        assert!(
+            (0.0..320.0).contains(&q[0]) && (0.0..240.0).contains(&q[1]),
+            "root at {q:?}"
+        );
+    }
+    // Without --follow the same eye loses the subject for part of the clip.
+    let plain = camera(
+        dir.path(),
+        "plain.json",
+        &["--size", "320x240", "--fov-deg", "20", "--eye", "3,1.5,2", "--look-at", "0,1,0"],
+    );
+    let c = read(&plain, CameraDocument::from_json).camera().unwrap();
+    let outside = world.chunks(n).any(|row| {
+        let p = row[0];
+        c.project(&nalgebra::Vector3::new(p.x, p.y, p.z))
+            .is_none_or(|q| !((0.0..320.0).contains(&q[0]) && (0.0..240.0).contains(&q[1])))
+    });
+    assert!(outside);
+    // Two eyes make a rig.
+    let rig = camera(
+        dir.path(),
+        "rig.json",
+        &["--eye", "-1,1,4", "--eye", "1,1,4", "--look-at", "0,1,0"],
+    );
+    let rig = read(&rig, RigDocument::from_json);
+    let names: Vec<&str> = rig.cameras.iter().map(|c| c.name.as_str()).collect();
+    assert_eq!(names, ["cam0", "cam1"]);
+}
+
+/// overlay draws onto every frame; counts and sizes must match.
+#[test]
+fn overlay_draws_and_checks_its_inputs() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "64x48", &[]);
+    let frames = dir.path().join("frames");
+    render(&[
+        "--camera",
+        cam.to_str().unwrap(),
+        "--out",
+        frames.to_str().unwrap(),
+        "--frames",
+        "0:3",
+    ])
+    .success();
+    let truth = frames.join("truth.track2d.json");
+    let out = dir.path().join("ov");
+    vbhas()
+        .arg("overlay")
+        .arg(&frames)
+        .arg(&truth)
+        .arg("--truth")
+        .arg(&truth)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+    for k in 0..3 {
+        let name = format!("{k:05}.png");
+        let a = image::open(frames.join(&name)).unwrap().to_rgb8();
+        let b = image::open(out.join(&name)).unwrap().to_rgb8();
+        assert_eq!(a.dimensions(), b.dimensions());
+        assert!(a != b, "frame {k} not drawn on");
+    }
+    // One frame fewer than the track.
+    std::fs::remove_file(frames.join("00002.png")).unwrap();
+    vbhas()
+        .arg("overlay")
+        .arg(&frames)
+        .arg(&truth)
+        .arg("--out")
+        .arg(dir.path().join("ov2"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("has 2 frames").and(predicate::str::contains("3")));
+    // A frame of another size.
+    image::RgbImage::new(10, 10)
+        .save(frames.join("00002.png"))
+        .unwrap();
+    vbhas()
+        .arg("overlay")
+        .arg(&frames)
+        .arg(&truth)
+        .arg("--out")
+        .arg(dir.path().join("ov3"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("00002.png").and(predicate::str::contains("10x10")));
+}
+
+/// Bad input: each fails with a clear message, the right code, and leaves
+/// no frames behind.
+#[test]
+fn bad_input_fails_clearly() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "32x24", &[]);
+    let out = dir.path().join("out");
+    let out_s = out.to_str().unwrap();
+    let cam_s = cam.to_str().unwrap();
+    let nothing_written = || {
+        assert!(
+            !out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(),
+            "files left in {}",
+            out.display()
+        );
+    };
+
+    // An unknown camera field.
+    let text = std::fs::read_to_string(&cam).unwrap();
+    let bad = dir.path().join("bad.json");
+    std::fs::write(&bad, text.replacen("\"k\"", "\"focal\": 1,\n  \"k\"", 1)).unwrap();
+    render(&["--camera", bad.to_str().unwrap(), "--out", out_s])
+        .code(1)
+        .stderr(predicate::str::contains("bad.json").and(predicate::str::contains("focal")));
+    nothing_written();
+
+    // A camera that looks away: a warning per frame, exit 1, nothing written.
+    let away = camera(
+        dir.path(),
+        "away.json",
+        &["--size", "32x24", "--eye", "0,1,2.2", "--look-at", "0,1,10"],
+    );
+    render(&["--camera", away.to_str().unwrap(), "--out", out_s, "--frames", "0:3"])
+        .code(1)
+        .stderr(
+            predicate::str::contains("frame 0, camera \"cam0\": the camera sees nothing")
+                .and(predicate::str::contains("frame 2, camera"))
+                .and(predicate::str::contains("in any of the 3 frames")),
+        );
+    nothing_written();
+
+    // Some frames empty, some not (the subject walks out of a narrow view
+    // along +Z after about 4 s): warnings, success.
+    let edge = camera(
+        dir.path(),
+        "edge.json",
+        &["--size", "32x24", "--fov-deg", "10", "--eye", "3.3,1,-1.85", "--look-at", "0.3,0.95,-1.85"],
+    );
+    let out_edge = dir.path().join("edge");
+    let assert = vbhas()
+        .arg("render")
+        .arg(fixture(CLIP))
+        .args(["--camera", edge.to_str().unwrap(), "--out"])
+        .arg(&out_edge)
+        .args(["--fps", "2"])
+        .assert()
+        .success();
+    let stderr = String::from_utf8_lossy(&assert.get_output().stderr).to_string();
+    assert!(stderr.contains("sees nothing of the subject"), "{stderr}");
+    assert!(out_edge.join("truth.track2d.json").is_file());
+
+    // A skeleton with none of vbhas16's joints.
+    vbhas()
+        .arg("render")
+        .arg(fixture("cmu-misc/sinusoidal.bvh"))
+        .args(["--camera", cam_s, "--out", out_s])
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("L_Wrist").and(predicate::str::contains("vbhas16")));
+    nothing_written();
+
+    // Bad ranges and sizes.
+    render(&["--camera", cam_s, "--out", out_s, "--frames", "5:3"])
+        .code(1)
+        .stderr(predicate::str::contains("5:3"));
+    render(&["--camera", cam_s, "--out", out_s, "--frames", "990:2000"])
+        .code(1)
+        .stderr(predicate::str::contains("994 frames"));
+    nothing_written();
+    render(&["--camera", cam_s, "--out", out_s, "--frames", "a:b"]).code(2);
+    render(&["--camera", cam_s, "--out", out_s, "--size", "0x10"])
+        .code(2)
+        .stderr(predicate::str::contains("640x480"));
+    render(&["--camera", cam_s, "--out", out_s, "--size", "64"]).code(2);
+    render(&["--out", out_s]).code(2);
+    vbhas()
+        .args(["camera", "--eye", "0,1", "--look-at", "0,0,0"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("X,Y,Z"));
+    vbhas()
+        .args(["camera", "--eye", "0,1,0", "--look-at", "0,1,0"])
+        .assert()
+        .code(2)
+        .stderr(predicate::str::contains("coincide"));
+    nothing_written();
+}

@@ -71,7 +71,8 @@ enum End {
 /// One capsule of the body: a segment between two ends, swept by a sphere.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PartSpec {
-    /// A short name (for messages and tests).
+    /// A short name (for tests and debugging).
+    #[cfg_attr(not(test), allow(dead_code))]
     pub name: &'static str,
     a: End,
     b: End,
@@ -472,5 +473,40 @@ impl Mannequin {
                 Ok(self.pose(&world))
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vbhas_motion::{parse_bvh, vbhas16_skeleton, BvhReadOptions, Unit};
+
+    #[test]
+    fn parts_are_named_once_and_attached_to_their_ends() {
+        let parts = all_parts();
+        for (i, p) in parts.iter().enumerate() {
+            assert!(parts[..i].iter().all(|q| q.name != p.name), "{}", p.name);
+            for end in [p.a, p.b] {
+                if let End::Joint(jt) = end {
+                    assert!(p.attached.contains(&jt), "{} not attached to joint {jt}", p.name);
+                }
+            }
+        }
+    }
+
+    /// The default vbhas16 subject is 1.75 m tall by construction; the
+    /// mannequin's scale reads it back from bone lengths.
+    #[test]
+    fn scale_of_the_default_subject_is_one() {
+        let motion = vbhas_motion::Motion::zeros(vbhas16_skeleton(1.75, Unit::M).unwrap(), 0.1, 1);
+        let motion = parse_bvh(&vbhas_motion::bvh_bytes(&motion), BvhReadOptions { unit: Some(Unit::M) }).unwrap();
+        let map = JointMap::detect(&motion.skeleton).unwrap();
+        let m = Mannequin::new(&motion, &map).unwrap();
+        assert!((m.scale() - 1.0).abs() < 0.05, "scale {}", m.scale());
+        let pose = m.poses(&motion).unwrap()[0];
+        // Standing in the I-pose facing +Z; toes in front of the ankles.
+        assert!((pose.forward() - DVec3::Z).length() < 1e-9);
+        assert!(pose.toes[0].z > pose.joints[L_ANKLE].z);
+        assert!(pose.hand_tips[1].y < pose.joints[R_WRIST].y);
     }
 }

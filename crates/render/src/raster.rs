@@ -547,3 +547,39 @@ fn shade(
     };
     [base[0] * lambert, base[1] * lambert, base[2] * lambert]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A capsule of zero length is a sphere: its hit depth is the sphere's.
+    #[test]
+    fn capsule_hits_match_a_sphere_and_a_cylinder() {
+        let c = Vec3::new(0.1, -0.2, 3.0);
+        let r = 0.5;
+        let sphere = CamCapsule::new(c, c, r);
+        for rd in [Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.05, -0.1, 1.0), Vec3::new(0.2, 0.1, 1.0)] {
+            // |t·rd − c|² = r²
+            let (a, b, cc) = (rd.dot(rd), -2.0 * rd.dot(c), c.dot(c) - r * r);
+            let disc = b * b - 4.0 * a * cc;
+            let expect = (disc >= 0.0).then(|| (-b - disc.sqrt()) / (2.0 * a));
+            match (sphere.hit(rd), expect) {
+                (Some(t), Some(e)) => assert!((t - e).abs() < 1e-5, "{t} {e}"),
+                (None, None) => {}
+                (t, e) => panic!("{rd}: {t:?} vs {e:?}"),
+            }
+        }
+        // A horizontal bar at depth 4: a ray through its middle hits the
+        // front of the cylinder, at depth 4 − r.
+        let bar = CamCapsule::new(Vec3::new(-1.0, 0.0, 4.0), Vec3::new(1.0, 0.0, 4.0), 0.25);
+        let t = bar.hit(Vec3::new(0.0, 0.0, 1.0)).unwrap();
+        assert!((t - 3.75).abs() < 1e-5, "{t}");
+        let n = bar.normal(Vec3::new(0.0, 0.0, t));
+        assert!((n - Vec3::new(0.0, 0.0, -1.0)).length() < 1e-5);
+        // Past its end cap: no hit.
+        assert!(bar.hit(Vec3::new(0.4, 0.0, 1.0)).is_none());
+        // Behind the camera: no hit.
+        let behind = CamCapsule::new(Vec3::new(0.0, 0.0, -3.0), Vec3::new(0.0, 0.1, -3.0), 0.5);
+        assert!(behind.hit(Vec3::new(0.0, 0.0, 1.0)).is_none());
+    }
+}
