@@ -5,6 +5,7 @@
 //! Sizes stay small (tens of pixels to 160×120, a few frames) so that the
 //! suite is quick in debug.
 
+#[allow(dead_code)]
 mod util;
 
 use predicates::prelude::*;

@@ -1,1 +1,90 @@
-fn main(){}
+//! Rendering speed (issue 3): 640×480 frames of CMU 131_01 through a
+//! pinhole camera 3.5 m from the subject (who then stands about 350 px
+//! tall), to memory on one thread; PNG encoding of such a frame apart; and
+//! a whole sequence with all threads (rayon).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use glam::DVec3;
+use image::RgbImage;
+use std::path::Path;
+use vbhas_motion::camera::Distortion;
+use vbhas_motion::{read_bvh, BvhReadOptions, JointMap};
+use vbhas_render::{
+    encode, look_at, render_into, render_sequence, Background, CameraSpec, Format, FrameBuffers,
+    Job, Look, Mannequin, RenderParams, View,
+};
+
+fn bench(c: &mut Criterion) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/cmu-misc/131_01.bvh");
+    let motion = read_bvh(&path, BvhReadOptions::default()).expect("fixture reads");
+    let map = JointMap::detect(&motion.skeleton).expect("3ds Max naming maps");
+    let mannequin = Mannequin::new(&motion, &map).unwrap();
+    let poses = mannequin.poses(&motion).unwrap();
+    let size = [640, 480];
+    let camera = look_at(
+        50.0,
+        size,
+        DVec3::new(0.3, 1.2, 1.6),
+        DVec3::new(0.3, 0.95, -1.9),
+        DVec3::Y,
+        Distortion::NONE,
+    )
+    .unwrap();
+
+    let mut group = c.benchmark_group("render_640x480_131_01");
+    group.throughput(Throughput::Elements(1));
+    for look in [Look::Natural, Look::Markers, Look::Silhouette] {
+        let params = RenderParams {
+            look,
+            ..RenderParams::default()
+        };
+        let view = View::new(&camera, size, 0, &params).unwrap();
+        let mut buffers = FrameBuffers::new(size);
+        let mut image = RgbImage::new(size[0], size[1]);
+        let mut k = 0;
+        group.bench_function(BenchmarkId::new("one_thread", format!("{look:?}")), |b| {
+            b.iter(|| {
+                // Step through the clip so that every pose is rendered.
+                k = (k + 7) % poses.len();
+                render_into(&view, &poses[k], look, &mut buffers, &mut image).unwrap()
+            })
+        });
+    }
+    let params = RenderParams::default();
+    let view = View::new(&camera, size, 0, &params).unwrap();
+    let mut buffers = FrameBuffers::new(size);
+    let mut image = RgbImage::new(size[0], size[1]);
+    render_into(&view, &poses[400], Look::Natural, &mut buffers, &mut image).unwrap();
+    group.bench_function("png_encode", |b| b.iter(|| encode(&image, Format::Png).unwrap()));
+    group.finish();
+
+    // The whole pipeline (FK, views, frames, truth) over 120 frames with
+    // rayon's default thread count, to memory.
+    let mut group = c.benchmark_group("render_sequence_640x480_131_01");
+    group.sample_size(10);
+    group.throughput(Throughput::Elements(120));
+    let cameras = [CameraSpec {
+        name: "cam0".into(),
+        camera,
+        size,
+    }];
+    for (name, background) in [("plain", Background::Plain), ("clutter", Background::Clutter)] {
+        let job = Job {
+            motion: &motion,
+            map: &map,
+            frames: (300, 420),
+            cameras: &cameras,
+            params: RenderParams {
+                background,
+                ..RenderParams::default()
+            },
+        };
+        group.bench_function(BenchmarkId::new("all_threads", name), |b| {
+            b.iter(|| render_sequence(&job, |_| Ok(())).unwrap())
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
