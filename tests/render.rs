@@ -148,9 +148,17 @@ fn truth_reprojects_through_the_written_cameras() {
             }
         }
         // Frames are named by the motion's frame index.
-        let sub = if dir == out { dir.clone() } else { dir.join(&name) };
+        let sub = if dir == out {
+            dir.clone()
+        } else {
+            dir.join(&name)
+        };
         let first = track.first_frame;
-        assert!(sub.join(format!("{first:05}.png")).is_file(), "{}", sub.display());
+        assert!(
+            sub.join(format!("{first:05}.png")).is_file(),
+            "{}",
+            sub.display()
+        );
     }
     assert_eq!(checked, 16 * (3 + 2 * 2));
 }
@@ -220,7 +228,14 @@ fn frames_are_deterministic() {
             .args(["--camera", cam.to_str().unwrap(), "--out"])
             .arg(&out)
             .args(["--frames", "300:304", "--noise", "4", "--blur"])
-            .args(["--background", "clutter", "--look", "markers", "--seed", seed])
+            .args([
+                "--background",
+                "clutter",
+                "--look",
+                "markers",
+                "--seed",
+                seed,
+            ])
             .assert()
             .success();
         files(&out)
@@ -238,7 +253,10 @@ fn frames_are_deterministic() {
     };
     let (fa, fc) = (frames(&a), frames(&c));
     assert_eq!(fa.len(), 4);
-    assert!(fa.iter().zip(&fc).all(|(x, y)| x != y), "another seed, same frames");
+    assert!(
+        fa.iter().zip(&fc).all(|(x, y)| x != y),
+        "another seed, same frames"
+    );
     let truth = |v: &[(PathBuf, Vec<u8>)]| {
         v.iter()
             .find(|(p, _)| p.ends_with("truth.track2d.json"))
@@ -279,7 +297,10 @@ fn looks_and_formats() {
     colours.sort();
     colours.dedup();
     assert_eq!(colours.len(), 2, "{colours:?}");
-    for (format, magic) in [("jpg", &[0xFF, 0xD8][..]), ("exr", &[0x76, 0x2F, 0x31, 0x01][..])] {
+    for (format, magic) in [
+        ("jpg", &[0xFF, 0xD8][..]),
+        ("exr", &[0x76, 0x2F, 0x31, 0x01][..]),
+    ] {
         let out = dir.path().join(format);
         render(&[
             "--camera",
@@ -366,7 +387,16 @@ fn follow_keeps_the_path_in_view() {
     let plain = camera(
         dir.path(),
         "plain.json",
-        &["--size", "320x240", "--fov-deg", "20", "--eye", "3,1.5,2", "--look-at", "0,1,0"],
+        &[
+            "--size",
+            "320x240",
+            "--fov-deg",
+            "20",
+            "--eye",
+            "3,1.5,2",
+            "--look-at",
+            "0,1,0",
+        ],
     );
     let c = read(&plain, CameraDocument::from_json).camera().unwrap();
     let outside = world.chunks(n).any(|row| {
@@ -478,13 +508,20 @@ fn bad_input_fails_clearly() {
         "away.json",
         &["--size", "32x24", "--eye", "0,1,2.2", "--look-at", "0,1,10"],
     );
-    render(&["--camera", away.to_str().unwrap(), "--out", out_s, "--frames", "0:3"])
-        .code(1)
-        .stderr(
-            predicate::str::contains("frame 0, camera \"cam0\": the camera sees nothing")
-                .and(predicate::str::contains("frame 2, camera"))
-                .and(predicate::str::contains("in any of the 3 frames")),
-        );
+    render(&[
+        "--camera",
+        away.to_str().unwrap(),
+        "--out",
+        out_s,
+        "--frames",
+        "0:3",
+    ])
+    .code(1)
+    .stderr(
+        predicate::str::contains("frame 0, camera \"cam0\": the camera sees nothing")
+            .and(predicate::str::contains("frame 2, camera"))
+            .and(predicate::str::contains("in any of the 3 frames")),
+    );
     nothing_written();
 
     // Some frames empty, some not (the subject walks out of a narrow view
@@ -492,7 +529,16 @@ fn bad_input_fails_clearly() {
     let edge = camera(
         dir.path(),
         "edge.json",
-        &["--size", "32x24", "--fov-deg", "10", "--eye", "3.3,1,-1.85", "--look-at", "0.3,0.95,-1.85"],
+        &[
+            "--size",
+            "32x24",
+            "--fov-deg",
+            "10",
+            "--eye",
+            "3.3,1,-1.85",
+            "--look-at",
+            "0.3,0.95,-1.85",
+        ],
     );
     let out_edge = dir.path().join("edge");
     let assert = vbhas()

@@ -55,7 +55,9 @@ fn bench(c: &mut Criterion) {
     let mut buffers = FrameBuffers::new(size);
     let mut image = RgbImage::new(size[0], size[1]);
     render_into(&view, &poses[400], Look::Natural, &mut buffers, &mut image).unwrap();
-    group.bench_function("png_encode", |b| b.iter(|| encode(&image, Format::Png).unwrap()));
+    group.bench_function("png_encode", |b| {
+        b.iter(|| encode(&image, Format::Png).unwrap())
+    });
     group.finish();
 
     // The whole pipeline (FK, views, frames, truth) over 120 frames with
@@ -68,7 +70,10 @@ fn bench(c: &mut Criterion) {
         camera,
         size,
     }];
-    for (name, background) in [("plain", Background::Plain), ("clutter", Background::Clutter)] {
+    for (name, background) in [
+        ("plain", Background::Plain),
+        ("clutter", Background::Clutter),
+    ] {
         let job = Job {
             motion: &motion,
             map: &map,

@@ -385,7 +385,10 @@ impl Mannequin {
         let p = |i: usize| world[nodes[i]].position;
         let len = |a: usize, b: usize| (p(a) - p(b)).length();
         let leg = 0.5
-            * (len(L_HIP, L_KNEE) + len(L_KNEE, L_ANKLE) + len(R_HIP, R_KNEE) + len(R_KNEE, R_ANKLE));
+            * (len(L_HIP, L_KNEE)
+                + len(L_KNEE, L_ANKLE)
+                + len(R_HIP, R_KNEE)
+                + len(R_KNEE, R_ANKLE));
         let trunk = len(ROOT, CHEST) + len(CHEST, NECK) + len(NECK, HEAD);
         let height = leg + trunk + 0.06 * REFERENCE_HEIGHT_M;
         let scale = if height.is_finite() && height > 0.0 {
@@ -488,7 +491,11 @@ mod tests {
             assert!(parts[..i].iter().all(|q| q.name != p.name), "{}", p.name);
             for end in [p.a, p.b] {
                 if let End::Joint(jt) = end {
-                    assert!(p.attached.contains(&jt), "{} not attached to joint {jt}", p.name);
+                    assert!(
+                        p.attached.contains(&jt),
+                        "{} not attached to joint {jt}",
+                        p.name
+                    );
                 }
             }
         }
@@ -499,7 +506,13 @@ mod tests {
     #[test]
     fn scale_of_the_default_subject_is_one() {
         let motion = vbhas_motion::Motion::zeros(vbhas16_skeleton(1.75, Unit::M).unwrap(), 0.1, 1);
-        let motion = parse_bvh(&vbhas_motion::bvh_bytes(&motion), BvhReadOptions { unit: Some(Unit::M) }).unwrap();
+        let motion = parse_bvh(
+            &vbhas_motion::bvh_bytes(&motion),
+            BvhReadOptions {
+                unit: Some(Unit::M),
+            },
+        )
+        .unwrap();
         let map = JointMap::detect(&motion.skeleton).unwrap();
         let m = Mannequin::new(&motion, &map).unwrap();
         assert!((m.scale() - 1.0).abs() < 0.05, "scale {}", m.scale());

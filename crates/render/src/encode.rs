@@ -49,7 +49,10 @@ pub fn encode(image: &RgbImage, format: Format) -> Result<Vec<u8>> {
     let mut bytes = Vec::new();
     let (w, h) = image.dimensions();
     let fail = |e: &dyn std::fmt::Display| {
-        RenderError::invalid(format!("cannot encode a {w}x{h} {}: {e}", format.extension()))
+        RenderError::invalid(format!(
+            "cannot encode a {w}x{h} {}: {e}",
+            format.extension()
+        ))
     };
     match format {
         Format::Png => {

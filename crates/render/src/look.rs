@@ -110,12 +110,10 @@ pub(crate) fn mix(mut z: u64) -> u64 {
 /// A hash of a 3D lattice cell and a salt, as a value in `[-1, 1]`.
 #[inline]
 pub(crate) fn cell_noise(x: i32, y: i32, z: i32, salt: u64) -> f32 {
-    let h = mix(
-        (x as u32 as u64)
-            ^ ((y as u32 as u64) << 21)
-            ^ ((z as u32 as u64) << 42)
-            ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15),
-    );
+    let h = mix((x as u32 as u64)
+        ^ ((y as u32 as u64) << 21)
+        ^ ((z as u32 as u64) << 42)
+        ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15));
     (h >> 40) as f32 * (2.0 / (1u64 << 24) as f32) - 1.0
 }
 
@@ -220,8 +218,9 @@ pub fn background(params: &RenderParams, camera_index: usize, size: [u32; 2]) ->
                 let rw = rng.range(0.03, 0.2) * w as f64;
                 let rh = rng.range(0.03, 0.2) * h as f64;
                 if rng.next_f64() < 0.5 {
-                    let rect = imageproc::rect::Rect::at(cx - (rw / 2.0) as i32, cy - (rh / 2.0) as i32)
-                        .of_size(rw.max(1.0) as u32, rh.max(1.0) as u32);
+                    let rect =
+                        imageproc::rect::Rect::at(cx - (rw / 2.0) as i32, cy - (rh / 2.0) as i32)
+                            .of_size(rw.max(1.0) as u32, rh.max(1.0) as u32);
                     imageproc::drawing::draw_filled_rect_mut(&mut img, rect, rgb);
                 } else {
                     imageproc::drawing::draw_filled_ellipse_mut(

@@ -58,8 +58,9 @@ pub fn draw_track(
     }
 }
 
-/// File extensions read as frames.
-const FRAME_EXTENSIONS: [&str; 7] = ["png", "jpg", "jpeg", "exr", "tif", "tiff", "bmp"];
+/// File extensions read as frames (the formats the `image` crate is built
+/// with here; EXR frames are written but not read back).
+const FRAME_EXTENSIONS: [&str; 3] = ["png", "jpg", "jpeg"];
 
 /// Natural order of file names: digit runs compare as numbers, so
 /// `frame2.png` comes before `frame10.png`.
@@ -76,7 +77,11 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
                 let (na, nb) = (&a[..da], &b[..db]);
                 let ta = trim_zeros(na);
                 let tb = trim_zeros(nb);
-                let ord = ta.len().cmp(&tb.len()).then_with(|| ta.cmp(tb)).then(da.cmp(&db));
+                let ord = ta
+                    .len()
+                    .cmp(&tb.len())
+                    .then_with(|| ta.cmp(tb))
+                    .then(da.cmp(&db));
                 if ord != std::cmp::Ordering::Equal {
                     return ord;
                 }
@@ -164,7 +169,9 @@ const SHEET_GAP: u32 = 2;
 /// [`RenderError::Invalid`] when there are no tiles or their sizes differ.
 pub fn contact_sheet(tiles: &[RgbImage], columns: usize) -> Result<RgbImage> {
     let Some(first) = tiles.first() else {
-        return Err(RenderError::invalid("a contact sheet needs at least one frame"));
+        return Err(RenderError::invalid(
+            "a contact sheet needs at least one frame",
+        ));
     };
     let (tw, th) = first.dimensions();
     if let Some(t) = tiles.iter().find(|t| t.dimensions() != (tw, th)) {
@@ -224,7 +231,8 @@ where
     }
     frames.par_iter().enumerate().try_for_each(|(k, path)| {
         let mut image = read_frame(path)?;
-        for (what, track) in std::iter::once(("result", result)).chain(truth.map(|t| ("truth", t))) {
+        for (what, track) in std::iter::once(("result", result)).chain(truth.map(|t| ("truth", t)))
+        {
             if let Some([w, h]) = track.image_size {
                 if image.dimensions() != (w, h) {
                     return Err(RenderError::image(
@@ -243,7 +251,13 @@ where
         if let Some(t) = truth {
             draw_track(&mut image, &t.frames[k], parents, TRUTH_COLOUR, radius + 1);
         }
-        draw_track(&mut image, &result.frames[k], parents, RESULT_COLOUR, radius);
+        draw_track(
+            &mut image,
+            &result.frames[k],
+            parents,
+            RESULT_COLOUR,
+            radius,
+        );
         sink(k, path, image)
     })
 }
@@ -261,7 +275,9 @@ mod tests {
 
     #[test]
     fn parents_follow_vbhas16_by_name() {
-        let joints: Vec<String> = ["Chest", "Root", "Foo", "L_Shoulder"].map(String::from).to_vec();
+        let joints: Vec<String> = ["Chest", "Root", "Foo", "L_Shoulder"]
+            .map(String::from)
+            .to_vec();
         assert_eq!(parents_by_name(&joints), [Some(1), None, None, Some(0)]);
     }
 }

@@ -62,7 +62,12 @@ impl View {
     ///
     /// # Errors
     /// [`RenderError::Invalid`] for an empty or huge image size.
-    pub fn new(camera: &Camera, size: [u32; 2], index: usize, params: &RenderParams) -> Result<View> {
+    pub fn new(
+        camera: &Camera,
+        size: [u32; 2],
+        index: usize,
+        params: &RenderParams,
+    ) -> Result<View> {
         let [w, h] = size;
         if w == 0 || h == 0 || w as u64 * h as u64 > 1 << 28 {
             return Err(RenderError::invalid(format!(
@@ -558,7 +563,11 @@ mod tests {
         let c = Vec3::new(0.1, -0.2, 3.0);
         let r = 0.5;
         let sphere = CamCapsule::new(c, c, r);
-        for rd in [Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.05, -0.1, 1.0), Vec3::new(0.2, 0.1, 1.0)] {
+        for rd in [
+            Vec3::new(0.0, 0.0, 1.0),
+            Vec3::new(0.05, -0.1, 1.0),
+            Vec3::new(0.2, 0.1, 1.0),
+        ] {
             // |t·rd − c|² = r²
             let (a, b, cc) = (rd.dot(rd), -2.0 * rd.dot(c), c.dot(c) - r * r);
             let disc = b * b - 4.0 * a * cc;

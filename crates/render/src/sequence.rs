@@ -63,7 +63,8 @@ pub struct RenderedFrame<'a> {
 pub struct Rendered {
     /// Every vbhas16 joint's pixel, in every frame and camera, with its
     /// state from the depth buffer (`ok`, `occluded`, or `lost` when behind
-    /// the camera); `first_frame` is the range's start.
+    /// the camera); reliability 1 (0 for `lost`); `first_frame` is the
+    /// range's start.
     pub track2d: Track2d,
     /// World joint positions of the rendered frames, metres.
     pub points3d: Points3d,

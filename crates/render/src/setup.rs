@@ -162,7 +162,10 @@ mod tests {
         )
         .unwrap();
         let c = cam.project(&Vector3::new(0.0, 1.0, 0.0)).unwrap();
-        assert!((c[0] - 319.5).abs() < 1e-9 && (c[1] - 239.5).abs() < 1e-9, "{c:?}");
+        assert!(
+            (c[0] - 319.5).abs() < 1e-9 && (c[1] - 239.5).abs() < 1e-9,
+            "{c:?}"
+        );
         // A point above the target is higher in the image (smaller v); one to
         // the world's +X is to the right seen from +Z.
         let above = cam.project(&Vector3::new(0.0, 1.5, 0.0)).unwrap();
@@ -172,8 +175,24 @@ mod tests {
         // 50° across 640 px.
         let edge = cam.project(&Vector3::new(0.0, 1.0, 0.0)).unwrap();
         assert!(edge[0] > 0.0);
-        assert!(look_at(0.0, [640, 480], DVec3::ZERO, DVec3::Z, DVec3::Y, Distortion::NONE).is_err());
-        assert!(look_at(50.0, [640, 480], DVec3::ZERO, DVec3::Y, DVec3::Y, Distortion::NONE).is_err());
+        assert!(look_at(
+            0.0,
+            [640, 480],
+            DVec3::ZERO,
+            DVec3::Z,
+            DVec3::Y,
+            Distortion::NONE
+        )
+        .is_err());
+        assert!(look_at(
+            50.0,
+            [640, 480],
+            DVec3::ZERO,
+            DVec3::Y,
+            DVec3::Y,
+            Distortion::NONE
+        )
+        .is_err());
     }
 
     #[test]
@@ -187,12 +206,17 @@ mod tests {
             Distortion::NONE,
         )
         .unwrap();
-        let path: Vec<DVec3> = (0..50).map(|i| DVec3::new(-4.0 + 0.2 * i as f64, 0.9, 1.0)).collect();
+        let path: Vec<DVec3> = (0..50)
+            .map(|i| DVec3::new(-4.0 + 0.2 * i as f64, 0.9, 1.0))
+            .collect();
         let framed = frame_path(&cam, [320, 240], &path, 1.0, 3.0).unwrap();
         for p in &path {
             for dy in [-1.0, 1.0] {
                 let q = framed.project(&Vector3::new(p.x, p.y + dy, p.z)).unwrap();
-                assert!(q[0] >= 0.0 && q[0] <= 319.0 && q[1] >= 0.0 && q[1] <= 239.0, "{q:?}");
+                assert!(
+                    q[0] >= 0.0 && q[0] <= 319.0 && q[1] >= 0.0 && q[1] <= 239.0,
+                    "{q:?}"
+                );
             }
         }
         assert_eq!(framed.pose.rvec, cam.pose.rvec);

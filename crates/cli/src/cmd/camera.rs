@@ -97,7 +97,11 @@ fn parse_dist(s: &str) -> Result<Distortion, String> {
 
 /// The world path of `joint` over the motion at `path`, and the subject's
 /// scale (height over 1.75 m) when the motion maps onto vbhas16.
-fn follow_path(joint: &str, motion_path: &str, unit: Option<Unit>) -> anyhow::Result<(Vec<DVec3>, f64)> {
+fn follow_path(
+    joint: &str,
+    motion_path: &str,
+    unit: Option<Unit>,
+) -> anyhow::Result<(Vec<DVec3>, f64)> {
     let input = Input::from_arg(std::path::Path::new(motion_path));
     let motion = MotionSource {
         input: &input,
@@ -141,11 +145,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let mut docs = Vec::new();
     for (i, eye) in args.eye.iter().enumerate() {
-        let mut camera = look_at(args.fov_deg, args.size, *eye, args.look_at, args.up, distortion)
-            .map_err(|e| usage(format!("camera {i}: {e}")))?;
+        let mut camera = look_at(
+            args.fov_deg,
+            args.size,
+            *eye,
+            args.look_at,
+            args.up,
+            distortion,
+        )
+        .map_err(|e| usage(format!("camera {i}: {e}")))?;
         if let Some((path, scale)) = &follow {
-            camera = frame_path(&camera, args.size, path, *scale, (*eye - args.look_at).length())
-                .context("--follow")?;
+            camera = frame_path(
+                &camera,
+                args.size,
+                path,
+                *scale,
+                (*eye - args.look_at).length(),
+            )
+            .context("--follow")?;
         }
         docs.push(CameraDocument::from_camera(&camera, Some(args.size)));
     }

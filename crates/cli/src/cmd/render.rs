@@ -5,7 +5,7 @@ use super::{parse_fps, usage, FrameRange, MotionInput};
 use crate::io::{read_file, write_atomic};
 use crate::msg;
 use anyhow::Context;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 use vbhas_motion::camera::{Camera, CameraDocument, NamedCamera, RigDocument};
 use vbhas_motion::JointMap;
@@ -39,7 +39,12 @@ pub struct Args {
     #[command(flatten)]
     pub input: MotionInput,
     /// A camera document to render through (its image_size, or --size).
-    #[arg(long, value_name = "CAM.json", required_unless_present = "rig", conflicts_with = "rig")]
+    #[arg(
+        long,
+        value_name = "CAM.json",
+        required_unless_present = "rig",
+        conflicts_with = "rig"
+    )]
     pub camera: Option<PathBuf>,
     /// A rig document: render through every camera, one subfolder each.
     #[arg(long, value_name = "RIG.json")]
@@ -159,8 +164,7 @@ fn cameras(args: &Args) -> anyhow::Result<Vec<(CameraSpec, CameraDocument)>> {
     } else if let Some(path) = &args.rig {
         let rig = RigDocument::from_json(&read_file(path)?)
             .with_context(|| path.display().to_string())?;
-        rig.cameras()
-            .with_context(|| path.display().to_string())?;
+        rig.cameras().with_context(|| path.display().to_string())?;
         rig.cameras
             .into_iter()
             .map(|c| (c.name, c.camera, path.clone()))
@@ -228,7 +232,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "{}: --frames {start}:{end} is empty or past the end of the motion's {} frames{}",
             motion_name.display(),
             motion.frames(),
-            if args.fps.is_some() { " (after --fps)" } else { "" }
+            if args.fps.is_some() {
+                " (after --fps)"
+            } else {
+                ""
+            }
         );
     }
     let format = match args.format {
@@ -322,7 +330,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
              nothing written (check the eye, look-at and the motion's position)",
             motion_name.display(),
             if specs.len() > 1 { "s" } else { "" },
-            specs.iter().map(|s| format!("{:?}", s.name)).collect::<Vec<_>>().join(", "),
+            specs
+                .iter()
+                .map(|s| format!("{:?}", s.name))
+                .collect::<Vec<_>>()
+                .join(", "),
             if specs.len() > 1 { "" } else { "s" },
         );
     }
@@ -333,8 +345,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .with_context(|| format!("{}: cannot write", args.out.join(name).display()))?;
         Ok(PathBuf::from(name))
     };
-    written.push(put("truth.track2d.json", rendered.track2d.to_json()?.as_bytes())?);
-    written.push(put("truth.points3d.json", rendered.points3d.to_json()?.as_bytes())?);
+    written.push(put(
+        "truth.track2d.json",
+        rendered.track2d.to_json()?.as_bytes(),
+    )?);
+    written.push(put(
+        "truth.points3d.json",
+        rendered.points3d.to_json()?.as_bytes(),
+    )?);
     if rig {
         let rig_doc = RigDocument {
             cameras: specs
@@ -379,6 +397,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         specs.len(),
         args.out.display()
     ));
-    let _ = Path::new("");
     Ok(())
 }
