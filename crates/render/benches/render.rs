@@ -3,6 +3,8 @@
 //! tall), to memory on one thread; PNG encoding of such a frame apart; and
 //! a whole sequence with all threads (rayon).
 
+#![allow(missing_docs)] // criterion_group! generates an undocumented public fn
+
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use glam::DVec3;
 use image::RgbImage;

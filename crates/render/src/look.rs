@@ -186,9 +186,7 @@ pub fn background(params: &RenderParams, camera_index: usize, size: [u32; 2]) ->
                 let coarse = cell_noise((x / 24) as i32, (y / 24) as i32, 0, salt);
                 let fine = cell_noise((x / 4) as i32, (y / 4) as i32, 1, salt);
                 let v = 38.0 * coarse + 16.0 * fine;
-                for c in 0..3 {
-                    p.0[c] = (base[c] as f32 + v).clamp(0.0, 255.0) as u8;
-                }
+                p.0 = base.map(|b| (b as f32 + v).clamp(0.0, 255.0) as u8);
             }
         }
         Background::Clutter => {

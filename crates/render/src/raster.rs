@@ -4,7 +4,7 @@
 //! Why ray casting and not triangle rasterisation: the camera has lens
 //! distortion (Brown–Conrady), under which straight edges in the scene are
 //! curves in the image. Casting, for every pixel, the undistorted ray of
-//! that pixel's centre ([`Distortion::undistort`], done once per camera in
+//! that pixel's centre ([`vbhas_motion::camera::Distortion::undistort`], done once per camera in
 //! [`View::new`]) shows at each pixel exactly what the lens model puts there,
 //! the same model [`Camera::project`] uses for the truth, with no
 //! tessellation. Capsules have a closed-form ray intersection, so the depth

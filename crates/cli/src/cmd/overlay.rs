@@ -3,7 +3,7 @@
 use super::usage;
 use crate::io::{read_file, write_atomic};
 use anyhow::Context;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use vbhas_motion::{CameraTrack, Track2d};
 use vbhas_render::{encode, frame_paths, overlay_frames, parents_by_name, Format, RenderError};
 
@@ -36,7 +36,7 @@ pub struct Args {
     pub out: PathBuf,
 }
 
-fn read_track(path: &PathBuf) -> anyhow::Result<Track2d> {
+fn read_track(path: &Path) -> anyhow::Result<Track2d> {
     let t = Track2d::from_json(&read_file(path)?).with_context(|| path.display().to_string())?;
     Ok(t)
 }
@@ -44,7 +44,7 @@ fn read_track(path: &PathBuf) -> anyhow::Result<Track2d> {
 fn pick<'a>(
     track: &'a Track2d,
     name: Option<&str>,
-    path: &std::path::Path,
+    path: &Path,
 ) -> anyhow::Result<&'a CameraTrack> {
     match name {
         Some(n) => track.cameras.iter().find(|c| c.name == n).ok_or_else(|| {
@@ -76,7 +76,7 @@ fn pick<'a>(
 /// Runs `vbhas overlay`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let result = read_track(&args.result)?;
-    let truth = args.truth.as_ref().map(read_track).transpose()?;
+    let truth = args.truth.as_deref().map(read_track).transpose()?;
     let rcam = pick(&result, args.camera.as_deref(), &args.result)?;
     let tcam = match (&truth, &args.truth) {
         (Some(t), Some(path)) => {
