@@ -16,6 +16,17 @@ use vbhas_render::{
     Job, Look, Mannequin, RenderParams, View,
 };
 
+/// This thread's CPU time (user + system) in seconds, from Linux's
+/// `/proc/thread-self/stat` (clock ticks of 1/100 s); `None` elsewhere.
+fn thread_cpu_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").ok()?;
+    // Fields after the parenthesised name: state is field 3, utime 14, stime 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn bench(c: &mut Criterion) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../fixtures/cmu-misc/131_01.bvh");
     let motion = read_bvh(&path, BvhReadOptions::default()).expect("fixture reads");
@@ -32,6 +43,34 @@ fn bench(c: &mut Criterion) {
         Distortion::NONE,
     )
     .unwrap();
+
+    // On a shared machine wall time counts the waits for a core; the
+    // thread's CPU time does not. Render every frame of the clip once per
+    // look and report both rates.
+    for look in [Look::Natural, Look::Markers, Look::Silhouette] {
+        let params = RenderParams {
+            look,
+            ..RenderParams::default()
+        };
+        let view = View::new(&camera, size, 0, &params).unwrap();
+        let mut buffers = FrameBuffers::new(size);
+        let mut image = RgbImage::new(size[0], size[1]);
+        let (t0, c0) = (std::time::Instant::now(), thread_cpu_s());
+        for pose in &poses {
+            render_into(&view, pose, look, &mut buffers, &mut image).unwrap();
+        }
+        let wall = t0.elapsed().as_secs_f64();
+        let n = poses.len() as f64;
+        match (c0, thread_cpu_s()) {
+            (Some(a), Some(b)) if b > a => println!(
+                "{look:?}: {} frames, {:.1} frames/s wall, {:.1} frames per CPU second (one thread)",
+                poses.len(),
+                n / wall,
+                n / (b - a)
+            ),
+            _ => println!("{look:?}: {} frames, {:.1} frames/s wall", poses.len(), n / wall),
+        }
+    }
 
     let mut group = c.benchmark_group("render_640x480_131_01");
     group.throughput(Throughput::Elements(1));

@@ -306,8 +306,9 @@ impl CamCapsule {
     /// Outward unit normal at the surface point `p`.
     #[inline]
     fn normal(&self, p: Vec3) -> Vec3 {
+        // On the surface the distance to the axis is r: no normalisation.
         let y = ((p - self.a).dot(self.ba) / self.baba).clamp(0.0, 1.0);
-        ((p - (self.a + self.ba * y)) / self.r).normalize_or_zero()
+        (p - (self.a + self.ba * y)) / self.r
     }
 }
 
@@ -435,10 +436,29 @@ pub fn render_into(
     let stride = w as usize;
     let mut union: Option<[u32; 4]> = None;
     for (pid, cap) in sc.capsules.iter().enumerate() {
+        // The capsule is the convex hull of its two end spheres, and so is
+        // its image (seen from in front): the union of the spheres' boxes
+        // bounds it, and is tighter than the capsule's own box when the
+        // bone runs in depth.
         let b = cap.a + cap.ba;
         let r = Vec3::splat(cap.r);
-        let Some(bx) = view.pixel_box(cap.a.min(b) - r, cap.a.max(b) + r) else {
-            continue;
+        let boxes = [
+            view.pixel_box(cap.a - r, cap.a + r),
+            view.pixel_box(b - r, b + r),
+        ];
+        let bx = match boxes {
+            [Some(p), Some(q)] => [
+                p[0].min(q[0]),
+                p[1].min(q[1]),
+                p[2].max(q[2]),
+                p[3].max(q[3]),
+            ],
+            // One end off the image or behind the camera: the hull may
+            // still cross it, so fall back to the capsule's whole box.
+            _ => match view.pixel_box(cap.a.min(b) - r, cap.a.max(b) + r) {
+                Some(bx) => bx,
+                None => continue,
+            },
         };
         for y in bx[1]..=bx[3] {
             let row = y as usize * stride;
