@@ -589,3 +589,67 @@ fn bad_input_fails_clearly() {
         .stderr(predicate::str::contains("coincide"));
     nothing_written();
 }
+
+/// A rig's track names its cameras: overlay needs --camera to pick one,
+/// and draws that camera's frames.
+#[test]
+fn overlay_of_a_rig_needs_a_camera() {
+    let dir = scratch();
+    let rig = camera(
+        dir.path(),
+        "rig.json",
+        &[
+            "--size",
+            "48x36",
+            "--eye",
+            "-0.6,1.3,2.2",
+            "--eye",
+            "0.9,1.1,2.0",
+            "--look-at",
+            "0.27,0.95,-1.85",
+        ],
+    );
+    let out = dir.path().join("stereo");
+    render(&[
+        "--rig",
+        rig.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "0:2",
+    ])
+    .success();
+    let truth = out.join("truth.track2d.json");
+    vbhas()
+        .arg("overlay")
+        .arg(out.join("cam1"))
+        .arg(&truth)
+        .arg("--out")
+        .arg(dir.path().join("ov"))
+        .assert()
+        .code(2)
+        .stderr(
+            predicate::str::contains("\"cam0\", \"cam1\"")
+                .and(predicate::str::contains("--camera")),
+        );
+    vbhas()
+        .arg("overlay")
+        .arg(out.join("cam1"))
+        .arg(&truth)
+        .args(["--camera", "cam9", "--out"])
+        .arg(dir.path().join("ov"))
+        .assert()
+        .code(1)
+        .stderr(predicate::str::contains("no camera \"cam9\""));
+    vbhas()
+        .arg("overlay")
+        .arg(out.join("cam1"))
+        .arg(&truth)
+        .args(["--camera", "cam1", "--truth"])
+        .arg(&truth)
+        .arg("--out")
+        .arg(dir.path().join("ov"))
+        .assert()
+        .success();
+    assert!(dir.path().join("ov/00001.png").is_file());
+}
