@@ -41,21 +41,57 @@ pub fn draw_track(
         let (Some(Some(a)), Some(Some(b))) = (frame.px.get(i), frame.px.get(p)) else {
             continue;
         };
-        draw_line_segment_mut(
-            image,
-            (a[0] as f32, a[1] as f32),
-            (b[0] as f32, b[1] as f32),
-            colour,
-        );
+        // imageproc walks the whole segment, inside the image or not: clip
+        // it first, as a joint near the camera plane projects far away.
+        let (w, h) = image.dimensions();
+        if let Some((p, q)) = clip_segment(*a, *b, [w as f64, h as f64]) {
+            draw_line_segment_mut(image, p, q, colour);
+        }
     }
     for (i, px) in frame.px.iter().enumerate() {
         let Some(px) = px else { continue };
+        // Off the image (grown by the dot) there is nothing to draw, and
+        // imageproc's circle arithmetic overflows for far-away centres.
+        let r = radius as f64;
+        let (w, h) = (image.width() as f64, image.height() as f64);
+        if !(px[0] > -r - 1.0 && px[0] < w + r && px[1] > -r - 1.0 && px[1] < h + r) {
+            continue;
+        }
         let c = (px[0].round() as i32, px[1].round() as i32);
         match frame.state.get(i) {
             Some(JointState::Ok) => draw_filled_circle_mut(image, c, radius, colour),
             _ => draw_hollow_circle_mut(image, c, radius, colour),
         }
     }
+}
+
+/// The part of segment `a`–`b` inside the image (grown by one pixel), by
+/// Liang and Barsky's clipping; `None` when none of it is.
+fn clip_segment(a: [f64; 2], b: [f64; 2], size: [f64; 2]) -> Option<((f32, f32), (f32, f32))> {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let (mut t0, mut t1) = (0.0f64, 1.0f64);
+    for axis in 0..2 {
+        let (lo, hi) = (-1.0, size[axis]);
+        for (p, q) in [(-d[axis], a[axis] - lo), (d[axis], hi - a[axis])] {
+            if p == 0.0 {
+                if q < 0.0 {
+                    return None;
+                }
+            } else {
+                let r = q / p;
+                if p < 0.0 {
+                    t0 = t0.max(r);
+                } else {
+                    t1 = t1.min(r);
+                }
+            }
+        }
+    }
+    if !(t0 <= t1) {
+        return None;
+    }
+    let at = |t: f64| ((a[0] + t * d[0]) as f32, (a[1] + t * d[1]) as f32);
+    Some((at(t0), at(t1)))
 }
 
 /// File extensions read as frames (the formats the `image` crate is built
@@ -265,6 +301,28 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn segments_are_clipped_to_the_image() {
+        let size = [100.0, 50.0];
+        assert_eq!(
+            clip_segment([10.0, 10.0], [20.0, 20.0], size),
+            Some(((10.0, 10.0), (20.0, 20.0)))
+        );
+        let (p, q) = clip_segment([50.0, 25.0], [1e12, 25.0], size).unwrap();
+        assert_eq!(p, (50.0, 25.0));
+        assert!((q.0 - 100.0).abs() < 1e-3 && q.1 == 25.0, "{q:?}");
+        assert_eq!(clip_segment([-10.0, -10.0], [-5.0, 80.0], size), None);
+        // Drawing a far-away bone is quick and touches the image.
+        let mut img = RgbImage::new(100, 50);
+        let frame = Track2dFrame {
+            px: vec![Some([50.0, 25.0]), Some([-1e15, 3e14])],
+            reliability: vec![1.0; 2],
+            state: vec![JointState::Ok; 2],
+        };
+        draw_track(&mut img, &frame, &[None, Some(0)], RESULT_COLOUR, 2);
+        assert_eq!(*img.get_pixel(50, 25), RESULT_COLOUR);
+    }
 
     #[test]
     fn natural_order() {

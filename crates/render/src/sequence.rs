@@ -84,7 +84,13 @@ pub fn joint_truth(view: &View, pose: &BodyPose, buffers: &FrameBuffers) -> Trac
     let mut out = Track2dFrame::lost(16);
     for (i, x) in pose.joints.iter().enumerate() {
         let xw = nalgebra::Vector3::new(x.x, x.y, x.z);
-        let Some(px) = view.camera.project(&xw) else {
+        // Behind the camera, or so near its plane that the pixel is not a
+        // number: no pixel.
+        let Some(px) = view
+            .camera
+            .project(&xw)
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+        else {
             continue;
         };
         let z = view.to_camera(*x).z;
