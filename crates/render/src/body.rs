@@ -270,7 +270,7 @@ pub(crate) fn all_parts() -> [PartSpec; PART_COUNT] {
 /// joints) and what the volumes need beyond them.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyPose {
-    /// World position of each joint of [`VBHAS16_JOINTS`], metres.
+    /// World position of each joint of [`vbhas_motion::VBHAS16_JOINTS`], metres.
     pub joints: [DVec3; 16],
     /// World orientation of each joint's source node (texture frames).
     pub rotations: [DQuat; 16],

@@ -63,7 +63,7 @@ impl Default for RenderParams {
     }
 }
 
-/// The blur sample count `--blur` uses [O]: five sub-frames over the frame
+/// The blur sample count `--blur` uses \[O\]: five sub-frames over the frame
 /// time smooth a limb moving 10 px per frame into 2 px steps.
 pub const BLUR_SAMPLES: usize = 5;
 

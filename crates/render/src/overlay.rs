@@ -87,7 +87,11 @@ fn clip_segment(a: [f64; 2], b: [f64; 2], size: [f64; 2]) -> Option<((f32, f32),
             }
         }
     }
-    if !(t0 <= t1) {
+    // NaN (a non-finite end) compares as neither: nothing to draw.
+    if !matches!(
+        t0.partial_cmp(&t1),
+        Some(std::cmp::Ordering::Less | std::cmp::Ordering::Equal)
+    ) {
         return None;
     }
     let at = |t: f64| ((a[0] + t * d[0]) as f32, (a[1] + t * d[1]) as f32);

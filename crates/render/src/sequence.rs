@@ -15,7 +15,7 @@ use vbhas_motion::{
 
 /// A joint is hidden when the surface on its pixel belongs to a part not
 /// attached to it and lies at least this much nearer the camera, metres
-/// [O]: clearly in front, not merely grazing the joint's own limb.
+/// \[O\]: clearly in front, not merely grazing the joint's own limb.
 pub const OCCLUSION_MARGIN_M: f64 = 0.03;
 
 /// One camera to render through.
