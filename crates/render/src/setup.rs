@@ -87,8 +87,8 @@ const FRAME_MARGIN: f64 = 0.1;
 /// `camera` turned into one that frames a whole path: it keeps the view
 /// direction, aims at the centre of the box round `path` (a joint's world
 /// positions over the motion, usually the root's) grown by the body's
-/// reach, and stands back along the view direction until every corner of
-/// that box lies inside the image with a margin (pinhole geometry; lens
+/// reach, and stands back along the view direction until the body's box
+/// round every path point lies inside the image with a margin (pinhole geometry; lens
 /// distortion is ignored for this choice). It never comes nearer than
 /// `min_distance` to the centre. One pose for the whole motion keeps the
 /// camera document unchanged and the camera static, as the capture
@@ -123,16 +123,37 @@ pub fn frame_path(
     let tx = (1.0 - FRAME_MARGIN) * 0.5 * size[0] as f64 / k.fx;
     let ty = (1.0 - FRAME_MARGIN) * 0.5 * size[1] as f64 / k.fy;
     let mut dist = min_distance.max(0.0);
-    for i in 0..8 {
-        let corner = DVec3::new(
-            if i & 1 == 0 { lo.x } else { hi.x },
-            if i & 2 == 0 { lo.y } else { hi.y },
-            if i & 4 == 0 { lo.z } else { hi.z },
-        );
-        let d = corner - centre;
-        let q = rot * Vector3::new(d.x, d.y, d.z);
-        // Camera z of the corner is q.z + dist; it must see |q.x| within tx.
-        dist = dist.max(q.x.abs() / tx - q.z).max(q.y.abs() / ty - q.z);
+    // Every path point's body box must fit, not the box round the whole
+    // path: that is as safe and frames a path running in depth tighter.
+    // Long paths are subsampled to at most 512 points, ends kept.
+    let step = path.len().div_ceil(512).max(1);
+    let samples = path.iter().step_by(step).chain(path.last());
+    let reach_lo = DVec3::new(BODY_SIDE_M, BODY_DOWN_M, BODY_SIDE_M) * s;
+    let reach_hi = DVec3::new(BODY_SIDE_M, BODY_UP_M, BODY_SIDE_M) * s;
+    for p in samples {
+        for i in 0..8 {
+            let corner = DVec3::new(
+                if i & 1 == 0 {
+                    p.x - reach_lo.x
+                } else {
+                    p.x + reach_hi.x
+                },
+                if i & 2 == 0 {
+                    p.y - reach_lo.y
+                } else {
+                    p.y + reach_hi.y
+                },
+                if i & 4 == 0 {
+                    p.z - reach_lo.z
+                } else {
+                    p.z + reach_hi.z
+                },
+            );
+            let d = corner - centre;
+            let q = rot * Vector3::new(d.x, d.y, d.z);
+            // Camera z of the corner is q.z + dist; it must see |q.x| within tx.
+            dist = dist.max(q.x.abs() / tx - q.z).max(q.y.abs() / ty - q.z);
+        }
     }
     // The camera stands at centre − dist·(view direction).
     let view = Vector3::new(rot[(2, 0)], rot[(2, 1)], rot[(2, 2)]);

@@ -16,10 +16,11 @@ use vbhas_render::{frame_path, look_at, Mannequin};
 ///
 /// --follow JOINT MOTION frames a travelling subject with one static pose
 /// per camera: each camera keeps its view direction (eye to look-at), aims
-/// at the centre of the box round JOINT's path over the whole motion
-/// (grown by the body's reach, about 1 m round the root), and stands back
-/// along that direction until the box fits in the image with a 10 % margin,
-/// never nearer than |eye − look-at|. JOINT is `root` or any vbhas16 joint
+/// at the centre of JOINT's path over the whole motion, and stands back
+/// along that direction until the body's reach round every point of the
+/// path (about 1 m round the root) fits in the image with a 10 % margin,
+/// never nearer than |eye − look-at|. One static pose: the camera document
+/// stays as it is, and the background stays static. JOINT is `root` or any vbhas16 joint
 /// (matched through the motion's joint map) or a joint name of the motion.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
