@@ -653,3 +653,46 @@ fn overlay_of_a_rig_needs_a_camera() {
         .success();
     assert!(dir.path().join("ov/00001.png").is_file());
 }
+
+/// The truth `vbhas render` writes is what `vbhas eval` reads: against
+/// itself every 2D and 3D error is zero, and reprojecting the truth's
+/// points through the written (distorted) camera gives an RMS of zero.
+#[test]
+fn eval_reads_the_truth_render_writes() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "80x60", &["--dist", "-0.2,0.05,0.001,-0.001,0"]);
+    let out = dir.path().join("f");
+    render(&[
+        "--camera",
+        cam.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--frames",
+        "10:13",
+    ])
+    .success();
+    let eval = |args: &[&Path]| -> serde_json::Value {
+        let o = vbhas()
+            .arg("eval")
+            .arg("--json")
+            .args(args.iter().skip(1).flat_map(|t| [Path::new("--truth"), t]))
+            .arg(args[0])
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let (track, points, camera) = (
+        out.join("truth.track2d.json"),
+        out.join("truth.points3d.json"),
+        out.join("camera.json"),
+    );
+    let r = eval(&[&track, &track]);
+    assert_eq!(r["mean_px"], 0.0);
+    assert_eq!(r["pck5"], 1.0);
+    let r = eval(&[&points, &points]);
+    assert_eq!(r["mpjpe_mm"], 0.0);
+    let r = eval(&[&camera, &camera, &points, &track]);
+    let rms = r["rms_px"].as_f64().unwrap();
+    assert!(rms < 1e-9, "rms {rms} px");
+}

@@ -13,7 +13,20 @@
 //!   [`PlanarViews`]: target correspondences as JSON.
 //! - [`calibrate_plane`]: Zhang's planar calibration from N views
 //!   ([`parse_points`] reads Zhang's text format).
+//! - [`calibrate_tsai`]: Tsai's linear method and nonlinear refinement of
+//!   the κ1 model, coplanar or not, from one view of a target
+//!   ([`parse_tsai_points`] reads its `X,Y,Z,u,v` CSV).
+//! - [`calibrate_stereo`]: the relative pose of two calibrated cameras
+//!   from view pairs of a planar target, jointly refined
+//!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
+//!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
+//!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
+//! - [`detect_chessboard`]: a chessboard's inner corners in an image
+//!   ([`read_gray`] decodes PNG or JPEG), sub-pixel and consistently
+//!   ordered, with [`BoardSize::model_points`] as the matching target.
 //! - [`lm::minimise`]: the dense Levenberg–Marquardt solver behind it.
+//! - [`key_triangle_pose`]: the camera pose from the three key joints of
+//!   the upper trunk (book §2.1.3.1; spec 02 §3.9), every P3P solution kept.
 //!
 //! # Conventions
 //! OpenCV's camera frame: x right, y down, z forward; `X_c = R·X + t`
@@ -37,18 +50,39 @@
 //! ```
 #![deny(missing_docs)]
 
+mod detect;
 mod document;
 mod error;
 pub mod lm;
+mod pose;
+mod stereo;
 mod tsai;
+mod tsai_calibration;
 mod zhang;
 
 // The camera model and its documents live in `vbhas_motion::camera`, shared
 // with the renderer and reconstruction (DESIGN §4); calibration re-exports
 // them so its users need one import.
+pub use detect::{
+    detect_chessboard, gray_from_image, read_gray, BoardSize, Chessboard, DetectParams, GrayImage32,
+};
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
+pub use pose::{
+    key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams, PoseSolution,
+    StartReport,
+};
+pub use stereo::{
+    calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
+    projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,
+    triangulate, triangulate_linear, view_poses, Rectification, RectificationMap, StereoOptions,
+    StereoResult, Triangulated, ViewPair,
+};
 pub use tsai::{TsaiCamera, TsaiSensor};
+pub use tsai_calibration::{
+    calibrate_tsai, parse_tsai_points, tsai_errors, Planarity, TsaiErrors, TsaiObjective,
+    TsaiOptions, TsaiPoints, TsaiResult, TsaiStage,
+};
 pub use vbhas_motion::camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
     Camera, CameraDocument, Distorted, Distortion, Intrinsics, NamedCamera, Pose, Projection,

@@ -22,6 +22,8 @@ use std::process::ExitCode;
     vbhas convert walk.bvh --fps 30 --frames 0:120 -o short.bvh\n  \
     vbhas fk walk.bvh --out-unit cm | head -3\n  \
     vbhas calib plane --model Model.txt --views data*.txt --unit in -o camera.json\n  \
+    vbhas eval --truth truth.track2d.json tracked.track2d.json --json\n  \
+    vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
     vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/")]
 struct Cli {
@@ -41,6 +43,7 @@ enum Command {
     Convert(cmd::convert::Args),
     Fk(cmd::fk::Args),
     Calib(cmd::calib::Args),
+    Eval(cmd::eval::Args),
     Keyframe(cmd::keyframe::Args),
     Interp(cmd::interp::Args),
     Segment(cmd::segment::Args),
@@ -56,6 +59,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Convert(args) => cmd::convert::run(args),
         Command::Fk(args) => cmd::fk::run(args),
         Command::Calib(args) => cmd::calib::run(args),
+        Command::Eval(args) => cmd::eval::run(args),
         Command::Keyframe(args) => cmd::keyframe::run(args),
         Command::Interp(args) => cmd::interp::run(args),
         Command::Segment(args) => cmd::segment::run(args),

@@ -2,7 +2,15 @@
 //!
 //! `vbhas calib plane` runs Zhang's planar calibration on point
 //! correspondences (Zhang's text files or a `planar_views` document) and
-//! writes a `camera` document.
+//! writes a `camera` document; `vbhas calib pose` ([`pose`]) finds a camera's
+//! pose from the body's key triangle (book 2.1.3.1). `vbhas calib tsai` runs
+//! Tsai's calibration (book 4.3) on one view of a target given as an
+//! `X,Y,Z,u,v` CSV; `vbhas calib stereo` finds the relative pose of two
+//! calibrated cameras and writes a `rig` document.
+//! `vbhas calib detect` finds a chessboard's
+//! corners in images and writes the `planar_views` document `plane` reads.
+
+pub mod pose;
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -12,8 +20,8 @@ use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use vbhas_calib::{
-    calibrate_plane, parse_points, CalibError, CameraDocument, PlanarViews, ViewReport,
-    ZhangOptions, ZhangResult,
+    calibrate_plane, detect_chessboard, parse_points, read_gray, BoardSize, CalibError,
+    CameraDocument, DetectParams, PlanarViews, TsaiOptions, ViewReport, ZhangOptions, ZhangResult,
 };
 use vbhas_motion::Unit;
 
@@ -28,6 +36,59 @@ pub struct Args {
 #[derive(clap::Subcommand)]
 pub enum Command {
     Plane(PlaneArgs),
+    Tsai(TsaiArgs),
+    Stereo(StereoArgs),
+    Pose(pose::PoseArgs),
+    Detect(DetectArgs),
+}
+
+/// Finds a chessboard's inner corners in each image, to sub-pixel
+/// precision, and writes them as a planar_views document for `calib plane`.
+///
+/// Corners come row by row, COLS per row, the board seen from its front
+/// (x × y turns like the image's u × v). A board held level starts at its
+/// top-left inner corner, x right, y down; of the two orders an oblong
+/// board allows, the one whose x points most towards the lower right is
+/// taken (stood on end, x runs down). The model points are (col·SQUARE,
+/// row·SQUARE) in metres. An image where the board is not found is
+/// reported on stderr and left out; the run fails only when no image has
+/// the board. All images must have one size.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
+    vbhas calib plane --points views.json --size 640x480 -o camera.json\n  \
+    vbhas calib detect left01.jpg --board 9x6 --json | jq '.images[0].corners[0]'")]
+pub struct DetectArgs {
+    /// The images (PNG or JPEG), one view each.
+    #[arg(value_name = "IMG", required_unless_present = "print_params")]
+    pub images: Vec<PathBuf>,
+    /// Inner corners COLSxROWS (a 10×7-square board has 9x6).
+    #[arg(
+        long,
+        value_name = "COLSxROWS",
+        required_unless_present = "print_params"
+    )]
+    pub board: Option<BoardSize>,
+    /// Side of one square, in --unit; model points are written in metres.
+    #[arg(long, value_name = "SIZE", default_value_t = 1.0)]
+    pub square: f64,
+    /// Unit of --square (m, cm, mm, in…).
+    #[arg(long, value_name = "UNIT", default_value = "m")]
+    pub unit: Unit,
+    /// planar_views output (written atomically); stdout when absent or `-`,
+    /// unless --json is given without -o.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print the corners of every image as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Detector parameters as JSON (fields as --print-params shows; missing
+    /// ones keep their defaults).
+    #[arg(long, value_name = "FILE.json")]
+    pub params: Option<PathBuf>,
+    /// Print the default detector parameters as JSON and exit.
+    #[arg(long, exclusive = true)]
+    pub print_params: bool,
 }
 
 /// Zhang's planar calibration: intrinsics, distortion and one pose per view
@@ -118,7 +179,162 @@ struct Report {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Command::Plane(a) => plane(a),
+        Command::Tsai(a) => tsai(a),
+        Command::Stereo(a) => stereo(a),
+        Command::Pose(a) => pose::run(a),
+        Command::Detect(a) => detect(a),
     }
+}
+
+/// One image in the `detect --json` report; field names are part of the
+/// interface.
+#[derive(Serialize)]
+struct DetectedImage {
+    path: String,
+    found: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    width: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    height: Option<u32>,
+    /// Corner pixels, row-major, origin at the centre of the top-left pixel.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    corners: Vec<[f64; 2]>,
+    /// Half-size of the sub-pixel window used (OpenCV's `winSize`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    subpix_half_window_px: Option<usize>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    error: Option<String>,
+}
+
+/// The `detect --json` report.
+#[derive(Serialize)]
+struct DetectReport {
+    board: String,
+    cols: usize,
+    rows: usize,
+    found: usize,
+    images: Vec<DetectedImage>,
+}
+
+/// A line on stderr unless `-q`.
+fn note(message: impl std::fmt::Display) {
+    if !crate::msg::quiet() {
+        let _ = writeln!(std::io::stderr(), "vbhas: {message}");
+    }
+}
+
+fn detect(args: DetectArgs) -> anyhow::Result<()> {
+    if args.print_params {
+        let mut text = serde_json::to_string_pretty(&DetectParams::default())?;
+        text.push('\n');
+        return Output::Stdout.write(text.as_bytes());
+    }
+    let board = args.board.context("--board is required")?;
+    if !(args.square.is_finite() && args.square > 0.0) {
+        return Err(usage(format!(
+            "--square must be a positive length, found {}",
+            args.square
+        )));
+    }
+    let output = match (&args.output, args.json) {
+        (None, true) => None,
+        (o, _) => Some(Output::from_arg(o.as_deref())),
+    };
+    let params = match &args.params {
+        None => DetectParams::default(),
+        Some(path) => {
+            let bytes = crate::io::read_file(path)?;
+            serde_json::from_slice(&bytes)
+                .with_context(|| format!("{}: not detector parameters", path.display()))?
+        }
+    };
+    let mut size: Option<(u32, u32, &Path)> = None;
+    let mut images = Vec::with_capacity(args.images.len());
+    let mut views = Vec::new();
+    for path in &args.images {
+        let name = path.display().to_string();
+        let mut entry = DetectedImage {
+            path: name.clone(),
+            found: false,
+            width: None,
+            height: None,
+            corners: Vec::new(),
+            subpix_half_window_px: None,
+            error: None,
+        };
+        let img = match read_gray(path) {
+            Ok(img) => img,
+            Err(e) => {
+                crate::msg::warn(&e);
+                entry.error = Some(e.to_string());
+                images.push(entry);
+                continue;
+            }
+        };
+        let (w, h) = img.dimensions();
+        entry.width = Some(w);
+        entry.height = Some(h);
+        match size {
+            None => size = Some((w, h, path)),
+            // Views of different sizes cannot calibrate one camera.
+            Some((w0, h0, first)) if (w0, h0) != (w, h) => {
+                return Err(CalibError::invalid(format!(
+                    "the image is {w}x{h} px, but {} is {w0}x{h0}: all views must have one size",
+                    first.display()
+                ))
+                .in_file(path)
+                .into());
+            }
+            Some(_) => {}
+        }
+        match detect_chessboard(&img, board, &params) {
+            Ok(board) => {
+                note(format_args!("{name}: {} corners", board.corners.len()));
+                entry.found = true;
+                entry.subpix_half_window_px = Some(board.subpix_half_window_px);
+                views.push(board.corners.clone());
+                entry.corners = board.corners;
+            }
+            Err(e) => {
+                let e = e.in_file(path);
+                crate::msg::warn(&e);
+                entry.error = Some(e.to_string());
+            }
+        }
+        images.push(entry);
+    }
+    let found = views.len();
+    note(format_args!(
+        "detect: the {} board in {found} of {} images",
+        board,
+        args.images.len()
+    ));
+    if found == 0 {
+        return Err(anyhow::anyhow!(
+            "no image shows the whole {} board; nothing is written",
+            board
+        ));
+    }
+    if let Some(output) = output {
+        let doc = PlanarViews {
+            model: board.model_points(args.square * args.unit.metres()),
+            views,
+        };
+        output.write(doc.to_json()?.as_bytes())?;
+    }
+    if args.json {
+        let report = DetectReport {
+            board: board.to_string(),
+            cols: board.cols,
+            rows: board.rows,
+            found,
+            images,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
 }
 
 fn read_points_file(path: &Path) -> anyhow::Result<Vec<[f64; 2]>> {
@@ -264,4 +480,551 @@ fn eprint_summary(r: &ZhangResult, names: &[String]) {
         let _ = writeln!(s, "    {name}: {rms:.4} px");
     }
     let _ = std::io::stderr().write_all(s.as_bytes());
+}
+
+/// Tsai's calibration (book 4.3.1–4.3.2): f, κ1, principal point, scale
+/// factor s_x and pose from one view of a 3D or planar target.
+///
+/// The points come as a CSV with the header X,Y,Z,u,v (target coordinates
+/// in --unit, pixels). The sensor is --sensor star-i or --pixel-mm DX,DY
+/// (one sensor cell per pixel). The linear method starts from the image
+/// centre; Levenberg–Marquardt then refines f, T_z, κ1, then all but the
+/// principal point, then all parameters. A target on one plane is
+/// detected (or forced with --coplanar) and calibrated with s_x = 1.
+/// Writes a camera document (K and pose; Tsai's κ1 converted to the
+/// nearest k1, k2, k3) and a summary on stderr.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib tsai --points left.csv --size 3000x3000 --pixel-mm 0.001096,0.001096 \
+    --flip-z -o left.json\n  \
+    vbhas calib tsai --points ncc.csv --sensor star-i --size 576x576 --json -o cam.json | jq .f_mm")]
+pub struct TsaiArgs {
+    /// CSV of target points and their pixels, header X,Y,Z,u,v.
+    #[arg(long, value_name = "FILE.csv")]
+    pub points: PathBuf,
+    /// Length unit of X, Y, Z (mm, m, cm, in…); the calibration works in mm.
+    #[arg(long, value_name = "UNIT", default_value = "mm")]
+    pub unit: Unit,
+    /// Image size WxH in pixels: the nominal principal point is its centre.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: [u32; 2],
+    /// Pixel pitch DX,DY in mm (one sensor cell per image pixel).
+    #[arg(long, value_name = "DX,DY", value_parser = parse_pitch, conflicts_with = "sensor")]
+    pub pixel_mm: Option<[f64; 2]>,
+    /// A known sensor: star-i (Photometrics Star I, 576×576 cells of 0.023 mm).
+    #[arg(long, value_name = "NAME", value_parser = ["star-i"])]
+    pub sensor: Option<String>,
+    /// Treat the target as planar (the points may carry measurement noise off the plane).
+    #[arg(long, conflicts_with = "non_coplanar")]
+    pub coplanar: bool,
+    /// Treat the target as 3D even when it is nearly planar.
+    #[arg(long)]
+    pub non_coplanar: bool,
+    /// Nonlinear objective: sensor (Willson's undistorted sensor error, mm)
+    /// or pixel (then a last pass on the reprojection error, px).
+    #[arg(long, value_name = "OBJ", default_value = "sensor", value_parser = ["sensor", "pixel"])]
+    pub objective: String,
+    /// T_x = A4·T_y as the book and Willson's code (E4.28), not A4·T_y/s_x.
+    #[arg(long)]
+    pub willson_compat: bool,
+    /// Negate Z before calibrating: for target coordinates that are
+    /// left-handed as seen. The camera is then in the flipped frame.
+    #[arg(long)]
+    pub flip_z: bool,
+    /// Camera document output (written atomically); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print a JSON report (parameters of every stage, errors) on stdout;
+    /// needs -o for the camera document.
+    #[arg(long, requires = "output")]
+    pub json: bool,
+}
+
+/// `DX,DY`, both positive, mm.
+fn parse_pitch(s: &str) -> Result<[f64; 2], String> {
+    let bad = || format!("expected a pixel pitch DX,DY in mm such as 0.01,0.01, found '{s}'");
+    let (a, b) = s.split_once(',').ok_or_else(bad)?;
+    let a: f64 = a.trim().parse().map_err(|_| bad())?;
+    let b: f64 = b.trim().parse().map_err(|_| bad())?;
+    if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
+        return Err(bad());
+    }
+    Ok([a, b])
+}
+
+/// One stage of the `--json` report.
+#[derive(Serialize)]
+struct TsaiStageReport {
+    name: &'static str,
+    f_mm: f64,
+    kappa1: f64,
+    sx: f64,
+    cx: f64,
+    cy: f64,
+    r_deg: [f64; 3],
+    t_mm: [f64; 3],
+    cost: f64,
+    iterations: usize,
+}
+
+/// The `--json` report of `calib tsai`; field names are part of the interface.
+#[derive(Serialize)]
+struct TsaiReport {
+    method: &'static str,
+    coplanar: bool,
+    objective: &'static str,
+    f_mm: f64,
+    kappa1: f64,
+    sx: f64,
+    cx: f64,
+    cy: f64,
+    /// Tsai's angles R_x, R_y, R_z (R = Rz·Ry·Rx), degrees.
+    r_deg: [f64; 3],
+    t_mm: [f64; 3],
+    fx: f64,
+    fy: f64,
+    dist: [f64; 5],
+    brown_conrady_max_px: f64,
+    rms_px: f64,
+    mean_px: f64,
+    max_px: f64,
+    undistorted_mean_px: f64,
+    object_mean_mm: f64,
+    normalised_error: f64,
+    points: usize,
+    world_offset_mm: [f64; 3],
+    flip_z: bool,
+    stages: Vec<TsaiStageReport>,
+    iterations: usize,
+    converged: bool,
+}
+
+fn stage_report(s: &vbhas_calib::TsaiStage) -> TsaiStageReport {
+    let c = &s.camera;
+    TsaiStageReport {
+        name: s.name,
+        f_mm: c.f,
+        kappa1: c.kappa1,
+        sx: c.sx,
+        cx: c.cx,
+        cy: c.cy,
+        r_deg: c.rpy().map(f64::to_degrees),
+        t_mm: c.pose.t.into(),
+        cost: s.cost,
+        iterations: s.iterations,
+    }
+}
+
+fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
+    use vbhas_calib::{calibrate_tsai, parse_tsai_points, Planarity, TsaiObjective, TsaiSensor};
+    let output = Output::from_arg(args.output.as_deref());
+    let [w, h] = args.size;
+    let sensor = match (&args.pixel_mm, args.sensor.as_deref()) {
+        (Some([dx, dy]), None) => TsaiSensor {
+            dx: *dx,
+            dy: *dy,
+            ncx: f64::from(w),
+            nfx: f64::from(w),
+        },
+        (None, Some("star-i")) => TsaiSensor::STAR_I,
+        _ => {
+            return Err(usage(
+                "give the sensor: --pixel-mm DX,DY or --sensor star-i",
+            ))
+        }
+    };
+    let path = &args.points;
+    let bytes = crate::io::read_file(path)?;
+    let text = String::from_utf8(bytes)
+        .map_err(|_| CalibError::invalid("not UTF-8 text").in_file(path))?;
+    let vbhas_calib::TsaiPoints { mut world, image } =
+        parse_tsai_points(&text).map_err(|e| e.in_file(path))?;
+    let mm = args.unit.metres() * 1000.0;
+    for x in &mut world {
+        *x *= mm;
+        if args.flip_z {
+            x.z = -x.z;
+        }
+    }
+    let mut options = TsaiOptions::new(
+        sensor,
+        [(f64::from(w) - 1.0) / 2.0, (f64::from(h) - 1.0) / 2.0],
+    );
+    options.planarity = match (args.coplanar, args.non_coplanar) {
+        (true, _) => Planarity::Coplanar,
+        (_, true) => Planarity::NonCoplanar,
+        _ => Planarity::Auto,
+    };
+    let pixel = args.objective == "pixel";
+    options.objective = if pixel {
+        TsaiObjective::Pixel
+    } else {
+        TsaiObjective::Sensor
+    };
+    options.willson_compat = args.willson_compat;
+    let result = calibrate_tsai(&world, &image, &options).map_err(|e| e.in_file(path))?;
+    let c = result.camera;
+    // The Brown–Conrady fit covers the image out to its farthest corner.
+    let k = c.intrinsics();
+    let r_max = [
+        [0.0, 0.0],
+        [f64::from(w) - 1.0, 0.0],
+        [0.0, f64::from(h) - 1.0],
+        [f64::from(w) - 1.0, f64::from(h) - 1.0],
+    ]
+    .iter()
+    .map(|p| {
+        let [u, v] = c.undistort_pixel(p[0], p[1]);
+        ((u - k.cx) / k.fx).hypot((v - k.cy) / k.fy)
+    })
+    .fold(0.0, f64::max);
+    let (mut camera, bc_worst) = c.to_brown_conrady(r_max).map_err(|e| e.in_file(path))?;
+    camera.pose.t *= 1e-3;
+    let mut doc = CameraDocument::from_camera(&camera, Some(args.size));
+    doc.rms_px = Some(result.errors.rms_px);
+    let e = result.errors;
+    if !crate::msg::quiet() {
+        let mut s = String::new();
+        let [rx, ry, rz] = c.rpy().map(f64::to_degrees);
+        let _ = writeln!(
+            s,
+            "tsai: {} points, {}, {} iterations{}",
+            world.len(),
+            if result.coplanar {
+                "coplanar"
+            } else {
+                "non-coplanar"
+            },
+            result.iterations,
+            if args.flip_z { ", Z flipped" } else { "" }
+        );
+        let _ = writeln!(
+            s,
+            "  f {:.6} mm  kappa1 {:.6e} /mm2  sx {:.6}  cx {:.3}  cy {:.3}",
+            c.f, c.kappa1, c.sx, c.cx, c.cy
+        );
+        let _ = writeln!(
+            s,
+            "  R {rx:.6} {ry:.6} {rz:.6} deg  T {:.4} {:.4} {:.4} mm",
+            c.pose.t.x, c.pose.t.y, c.pose.t.z
+        );
+        let _ = writeln!(
+            s,
+            "  mean {:.4} px  rms {:.4} px  max {:.4} px  (undistorted mean {:.4} px, object {:.4} mm)",
+            e.mean_px, e.rms_px, e.max_px, e.undistorted_mean_px, e.object_mean_mm
+        );
+        let _ = writeln!(s, "  as Brown-Conrady k1 k2 k3: within {bc_worst:.3} px");
+        let _ = std::io::stderr().write_all(s.as_bytes());
+    }
+    output.write(doc.to_json()?.as_bytes())?;
+    if args.json {
+        let report = TsaiReport {
+            method: "tsai",
+            coplanar: result.coplanar,
+            objective: if pixel { "pixel" } else { "sensor" },
+            f_mm: c.f,
+            kappa1: c.kappa1,
+            sx: c.sx,
+            cx: c.cx,
+            cy: c.cy,
+            r_deg: c.rpy().map(f64::to_degrees),
+            t_mm: c.pose.t.into(),
+            fx: k.fx,
+            fy: k.fy,
+            dist: camera.distortion.to_array(),
+            brown_conrady_max_px: bc_worst,
+            rms_px: e.rms_px,
+            mean_px: e.mean_px,
+            max_px: e.max_px,
+            undistorted_mean_px: e.undistorted_mean_px,
+            object_mean_mm: e.object_mean_mm,
+            normalised_error: e.normalised,
+            points: world.len(),
+            world_offset_mm: result.world_offset.into(),
+            flip_z: args.flip_z,
+            stages: result.stages.iter().map(stage_report).collect(),
+            iterations: result.iterations,
+            converged: result.converged,
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
+}
+
+/// The relative pose of two calibrated cameras (book 4.3.3; Bouguet's
+/// stereo calibration): the right camera's pose in the left camera's frame.
+///
+/// With --points-left and --points-right (planar_views documents of the
+/// same target, view i of one paired with view i of the other), each
+/// camera's board pose per view is found with its own K and distortion,
+/// the median of the per-view relative poses starts (Bouguet's initial
+/// estimate), and Levenberg–Marquardt refines the relative pose with one
+/// board pose per pair on the reprojection error of both cameras. Without
+/// points, the per-view poses recorded in the two camera documents
+/// ("views", as `vbhas calib plane` writes them) give the initial estimate
+/// only. Writes a rig document: the left camera at the origin, the right
+/// one at the relative pose (t in metres); the report adds the essential
+/// and fundamental matrices and the rectification.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas calib stereo --left left.json --right right.json --points-left lv.json \
+    --points-right rv.json --unit mm -o rig.json --json | jq .baseline\n  \
+    vbhas calib stereo --left left.json --right right.json -o rig.json")]
+pub struct StereoArgs {
+    /// The left camera document (K and distortion; its views for the poses-only mode).
+    #[arg(long, value_name = "FILE.json")]
+    pub left: PathBuf,
+    /// The right camera document.
+    #[arg(long, value_name = "FILE.json")]
+    pub right: PathBuf,
+    /// planar_views document of the left images.
+    #[arg(long, value_name = "FILE.json", requires = "points_right")]
+    pub points_left: Option<PathBuf>,
+    /// planar_views document of the right images, same model and view order.
+    #[arg(long, value_name = "FILE.json", requires = "points_left")]
+    pub points_right: Option<PathBuf>,
+    /// Length unit of the target points (m, mm, in…); the rig's t is in metres.
+    #[arg(long, value_name = "UNIT", default_value = "m")]
+    pub unit: Unit,
+    /// Names of the two cameras in the rig.
+    #[arg(long, value_name = "A,B", default_value = "left,right")]
+    pub names: String,
+    /// Rig document output (written atomically); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Print a JSON report on stdout; needs -o for the rig document.
+    #[arg(long, requires = "output")]
+    pub json: bool,
+}
+
+/// The `--json` report of `calib stereo`; field names are part of the interface.
+#[derive(Serialize)]
+struct StereoReport {
+    method: &'static str,
+    /// True when the joint refinement ran (points given).
+    refined: bool,
+    /// Right from left rotation vector, radians.
+    om: [f64; 3],
+    #[serde(rename = "R")]
+    r: [[f64; 3]; 3],
+    /// Right from left translation, target units (metres without points).
+    t: [f64; 3],
+    t_m: [f64; 3],
+    baseline: f64,
+    baseline_m: f64,
+    rotation_deg: f64,
+    initial_om: [f64; 3],
+    initial_t: [f64; 3],
+    /// `[T]×·R`, T in metres.
+    essential: [[f64; 3]; 3],
+    /// On undistorted pixels, unit Frobenius norm.
+    fundamental: [[f64; 3]; 3],
+    /// Reprojection RMS of the joint refinement, px; null without points.
+    rms_px: Option<f64>,
+    rms_left_px: Option<f64>,
+    rms_right_px: Option<f64>,
+    /// Mean and largest epipolar distance of the point pairs (undistorted), px.
+    epipolar_mean_px: Option<f64>,
+    epipolar_max_px: Option<f64>,
+    /// RMS of the triangulated board points against the refined board, target units.
+    triangulation_rms: Option<f64>,
+    views: usize,
+    iterations: usize,
+    converged: bool,
+    rectification: RectificationReport,
+}
+
+#[derive(Serialize)]
+struct RectificationReport {
+    r_left: [[f64; 3]; 3],
+    r_right: [[f64; 3]; 3],
+    /// Common `[fx, fy, cx, cy]` of both rectified images.
+    k: [f64; 4],
+}
+
+fn rows3(m: &impl std::ops::Index<(usize, usize), Output = f64>) -> [[f64; 3]; 3] {
+    [0, 1, 2].map(|r| [0, 1, 2].map(|c| m[(r, c)]))
+}
+
+fn read_camera(path: &Path) -> anyhow::Result<CameraDocument> {
+    let bytes = crate::io::read_file(path)?;
+    Ok(CameraDocument::from_json(&bytes).map_err(|e| CalibError::from(e).in_file(path))?)
+}
+
+fn read_views(path: &Path) -> anyhow::Result<PlanarViews> {
+    let bytes = crate::io::read_file(path)?;
+    Ok(PlanarViews::from_json(&bytes).map_err(|e| e.in_file(path))?)
+}
+
+fn stereo(args: StereoArgs) -> anyhow::Result<()> {
+    use vbhas_calib::{
+        calibrate_stereo, essential_matrix, fundamental_matrix, rectify, relative_pose_from_views,
+        NamedCamera, Pose, RigDocument, StereoOptions,
+    };
+    let output = Output::from_arg(args.output.as_deref());
+    let (name_l, name_r) = match args.names.split_once(',') {
+        Some((a, b)) if !a.trim().is_empty() && !b.trim().is_empty() && a.trim() != b.trim() => {
+            (a.trim().to_string(), b.trim().to_string())
+        }
+        _ => return Err(usage("--names needs two different names A,B")),
+    };
+    let doc_l = read_camera(&args.left)?;
+    let doc_r = read_camera(&args.right)?;
+    let cam_l = doc_l
+        .camera()
+        .map_err(|e| CalibError::from(e).in_file(&args.left))?;
+    let cam_r = doc_r
+        .camera()
+        .map_err(|e| CalibError::from(e).in_file(&args.right))?;
+    let scale = args.unit.metres();
+    // (relative pose in target units, metres per unit, refined result)
+    let (rel, initial, per_metre, result) = match (&args.points_left, &args.points_right) {
+        (Some(pl), Some(pr)) => {
+            let vl = read_views(pl)?;
+            let vr = read_views(pr)?;
+            if vl.model != vr.model {
+                return Err(anyhow::anyhow!(
+                    "{} and {}: the two documents describe different targets (their models differ)",
+                    pl.display(),
+                    pr.display()
+                ));
+            }
+            if vl.views.len() != vr.views.len() {
+                return Err(anyhow::anyhow!(
+                    "{} has {} views but {} has {}: views are paired by their order",
+                    pl.display(),
+                    vl.views.len(),
+                    pr.display(),
+                    vr.views.len()
+                ));
+            }
+            let pairs: Vec<_> = vl.views.into_iter().zip(vr.views).collect();
+            let r = calibrate_stereo(&cam_l, &cam_r, &vl.model, &pairs, &StereoOptions::default())?;
+            (r.right_from_left, r.initial, scale, Some(r))
+        }
+        _ => {
+            let poses = vbhas_calib::view_poses;
+            let (pl, pr) = (poses(&doc_l), poses(&doc_r));
+            if pl.is_empty() || pr.is_empty() {
+                return Err(usage(
+                    "without --points-left/--points-right both camera documents need their \
+                     per-view poses (\"views\")",
+                ));
+            }
+            if pl.len() != pr.len() {
+                return Err(anyhow::anyhow!(
+                    "{} has {} views but {} has {}: views are paired by their order",
+                    args.left.display(),
+                    pl.len(),
+                    args.right.display(),
+                    pr.len()
+                ));
+            }
+            let rel = relative_pose_from_views(&pl, &pr)?;
+            (rel, rel, 1.0, None)
+        }
+    };
+    let rel_m = Pose {
+        rvec: rel.rvec,
+        t: rel.t * per_metre,
+    };
+    let fundamental = fundamental_matrix(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
+    let rect = rectify(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
+    let mut left_doc = CameraDocument::from_camera(
+        &vbhas_calib::Camera {
+            pose: Pose::identity(),
+            ..cam_l
+        },
+        doc_l.image_size,
+    );
+    let mut right_doc = CameraDocument::from_camera(
+        &vbhas_calib::Camera {
+            pose: rel_m,
+            ..cam_r
+        },
+        doc_r.image_size,
+    );
+    if let Some(r) = &result {
+        left_doc.rms_px = Some(r.rms_left_px);
+        right_doc.rms_px = Some(r.rms_right_px);
+    }
+    let rig = RigDocument {
+        cameras: vec![
+            NamedCamera {
+                name: name_l,
+                camera: left_doc,
+            },
+            NamedCamera {
+                name: name_r,
+                camera: right_doc,
+            },
+        ],
+    };
+    let angle_deg = rel.rvec.norm().to_degrees();
+    if !crate::msg::quiet() {
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "stereo: {}",
+            match &result {
+                Some(r) => format!(
+                    "{} view pairs, {} iterations, rms {:.4} px (left {:.4}, right {:.4})",
+                    r.board_poses.len(),
+                    r.iterations,
+                    r.rms_px,
+                    r.rms_left_px,
+                    r.rms_right_px
+                ),
+                None => "initial estimate from the documents' per-view poses".into(),
+            }
+        );
+        let _ =
+            writeln!(
+            s,
+            "  om {:.6} {:.6} {:.6} rad ({angle_deg:.4} deg)  T {:.6} {:.6} {:.6}  baseline {:.6}",
+            rel.rvec.x, rel.rvec.y, rel.rvec.z, rel.t.x, rel.t.y, rel.t.z, rel.t.norm()
+        );
+        let _ = std::io::stderr().write_all(s.as_bytes());
+    }
+    output.write(rig.to_json()?.as_bytes())?;
+    if args.json {
+        let k = rect.k;
+        let report = StereoReport {
+            method: "stereo",
+            refined: result.is_some(),
+            om: rel.rvec.into(),
+            r: rows3(&rel.rotation()),
+            t: rel.t.into(),
+            t_m: rel_m.t.into(),
+            baseline: rel.t.norm(),
+            baseline_m: rel_m.t.norm(),
+            rotation_deg: angle_deg,
+            initial_om: initial.rvec.into(),
+            initial_t: initial.t.into(),
+            essential: rows3(&essential_matrix(&rel_m)),
+            fundamental: rows3(&fundamental),
+            rms_px: result.as_ref().map(|r| r.rms_px),
+            rms_left_px: result.as_ref().map(|r| r.rms_left_px),
+            rms_right_px: result.as_ref().map(|r| r.rms_right_px),
+            epipolar_mean_px: result.as_ref().map(|r| r.epipolar_mean_px),
+            epipolar_max_px: result.as_ref().map(|r| r.epipolar_max_px),
+            triangulation_rms: result.as_ref().map(|r| r.triangulation_rms),
+            views: result
+                .as_ref()
+                .map_or(doc_l.views.len(), |r| r.board_poses.len()),
+            iterations: result.as_ref().map_or(0, |r| r.iterations),
+            converged: result.as_ref().is_none_or(|r| r.converged),
+            rectification: RectificationReport {
+                r_left: rows3(&rect.r_left),
+                r_right: rows3(&rect.r_right),
+                k: [k.fx, k.fy, k.cx, k.cy],
+            },
+        };
+        let mut text = serde_json::to_string_pretty(&report)?;
+        text.push('\n');
+        Output::Stdout.write(text.as_bytes())?;
+    }
+    Ok(())
 }

@@ -5,6 +5,7 @@
 pub mod calib;
 pub mod camera;
 pub mod convert;
+pub mod eval;
 pub mod fk;
 pub mod info;
 pub mod interp;
