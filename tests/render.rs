@@ -696,3 +696,92 @@ fn eval_reads_the_truth_render_writes() {
     let rms = r["rms_px"].as_f64().unwrap();
     assert!(rms < 1e-9, "rms {rms} px");
 }
+
+/// In the markers look each visible limb joint carries its own block: within
+/// 3 px of every `ok` shoulder, elbow, wrist, hip and knee of the truth lies
+/// a pixel of that joint's hue (16 hues 22.5° apart, spec 03-04 §8.1), at
+/// frames 0, 15 and 30 of 131_01 at 10 fps seen from the front. Left out:
+/// the trunk's front patches (Root, Chest; hidden when the subject turns),
+/// the neck (under the chin), the head (its joint is the vertex, on the
+/// outline) and the ankles (a foot pointing at the camera covers its
+/// ankle's block, and the foot, attached to the ankle, leaves it `ok`).
+#[test]
+fn markers_sit_on_the_joints() {
+    let dir = scratch();
+    let cam = front_camera(dir.path(), "160x120", &[]);
+    let out = dir.path().join("m");
+    render(&[
+        "--camera",
+        cam.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--look",
+        "markers",
+        "--fps",
+        "10",
+        "--frames",
+        "0:31",
+    ])
+    .success();
+    let track = read(&out.join("truth.track2d.json"), Track2d::from_json);
+    let hue = |p: [u8; 3]| -> Option<f64> {
+        let [r, g, b] = p.map(|c| c as f64);
+        let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+        if max - min < 50.0 {
+            return None;
+        }
+        let d = max - min;
+        let h = if max == r {
+            ((g - b) / d).rem_euclid(6.0)
+        } else if max == g {
+            (b - r) / d + 2.0
+        } else {
+            (r - g) / d + 4.0
+        };
+        Some(h * 60.0)
+    };
+    let limbs = [
+        "L_Shoulder",
+        "R_Shoulder",
+        "L_Elbow",
+        "R_Elbow",
+        "L_Wrist",
+        "R_Wrist",
+        "L_Hip",
+        "R_Hip",
+        "L_Knee",
+        "R_Knee",
+    ];
+    let mut checked = 0;
+    for k in [0usize, 15, 30] {
+        let img = image::open(out.join(format!("{k:05}.png")))
+            .unwrap()
+            .to_rgb8();
+        let f = &track.cameras[0].frames[k];
+        for (j, name) in track.joints.iter().enumerate() {
+            if f.state[j] != JointState::Ok || !limbs.contains(&name.as_str()) {
+                continue;
+            }
+            let want = ((j * 7) % 16) as f64 * 22.5;
+            let p = f.px[j].unwrap();
+            let (u, v) = (p[0].round() as i64, p[1].round() as i64);
+            let found = (-3..=3).any(|dy| {
+                (-3..=3).any(|dx| {
+                    let (x, y) = (u + dx, v + dy);
+                    (0..160).contains(&x)
+                        && (0..120).contains(&y)
+                        && hue(img.get_pixel(x as u32, y as u32).0).is_some_and(|h| {
+                            let d = (h - want).abs();
+                            d.min(360.0 - d) < 11.25
+                        })
+                })
+            });
+            assert!(
+                found,
+                "frame {k}: no block of {name}'s hue {want}° near {p:?}"
+            );
+            checked += 1;
+        }
+    }
+    assert!(checked >= 20, "{checked} joints checked");
+}
