@@ -25,7 +25,8 @@ use std::process::ExitCode;
     vbhas eval --truth truth.track2d.json tracked.track2d.json --json\n  \
     vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
-    vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10")]
+    vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10\n  \
+    vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -50,6 +51,9 @@ enum Command {
     Cut(cmd::segment::CutArgs),
     Index(cmd::index::Args),
     Query(cmd::index::QueryArgs),
+    Camera(cmd::camera::Args),
+    Render(cmd::render::Args),
+    Overlay(cmd::overlay::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -65,6 +69,9 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Cut(args) => cmd::segment::run_cut(args),
         Command::Index(args) => cmd::index::run(args),
         Command::Query(args) => cmd::index::run_query(args),
+        Command::Camera(args) => cmd::camera::run(args),
+        Command::Render(args) => cmd::render::run(args),
+        Command::Overlay(args) => cmd::overlay::run(args),
     }
 }
 

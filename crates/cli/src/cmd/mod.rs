@@ -3,6 +3,7 @@
 //! the output. Flag types several subcommands share live here.
 
 pub mod calib;
+pub mod camera;
 pub mod convert;
 pub mod eval;
 pub mod fk;
@@ -10,6 +11,8 @@ pub mod index;
 pub mod info;
 pub mod interp;
 pub mod keyframe;
+pub mod overlay;
+pub mod render;
 pub mod segment;
 
 use crate::io::{Input, MotionSource};
