@@ -2,18 +2,15 @@
 //! trunk joints in the idle pose (book §3.2.1; spec 03-04 §3.1).
 
 use super::parse_size;
-use super::pose::pixels_from_track;
+use super::pose::joint_pixels;
 use crate::cmd::usage;
-use crate::io::{read_file, Input, Output};
+use crate::io::Output;
 use crate::msg;
-use anyhow::Context;
 use serde::Serialize;
-use std::io::Read;
 use std::path::PathBuf;
 use vbhas_calib::{
     calibrate_body, BodyCalibOptions, CameraDocument, BODY_CALIB_JOINTS, BODY_CALIB_MODEL_M,
 };
-use vbhas_motion::Track2d;
 
 /// The height the built-in trunk model is drawn for, metres.
 const MODEL_HEIGHT_M: f64 = 1.75;
@@ -104,41 +101,14 @@ struct Report {
 /// Runs `vbhas calib body`.
 pub fn run(args: BodyArgs) -> anyhow::Result<()> {
     let output = Output::from_arg(args.output.as_deref());
-    let (pixels, track_size) = match (&args.input, args.pixels) {
-        (Some(path), None) => {
-            let input = Input::from_arg(path);
-            let bytes = match &input {
-                Input::Stdin => {
-                    let mut b = Vec::new();
-                    std::io::stdin()
-                        .lock()
-                        .read_to_end(&mut b)
-                        .context("cannot read stdin")?;
-                    b
-                }
-                Input::Path(p) => read_file(p)?,
-            };
-            let name = input.name().display().to_string();
-            let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(input.name()))?;
-            pixels_from_track(
-                &track,
-                &name,
-                args.frame,
-                args.camera.as_deref(),
-                BODY_CALIB_JOINTS,
-                "the body calibration",
-            )?
-        }
-        (None, Some(px)) => {
-            if args.frame.is_some() || args.camera.is_some() {
-                return Err(usage(
-                    "--frame and --camera select in a track2d input, not --pixels",
-                ));
-            }
-            (px, None)
-        }
-        _ => return Err(usage("give a track2d input or --pixels with 6 X,Y pairs")),
-    };
+    let (pixels, track_size) = joint_pixels(
+        args.input.as_deref(),
+        args.pixels,
+        args.frame,
+        args.camera.as_deref(),
+        BODY_CALIB_JOINTS,
+        "the body calibration",
+    )?;
     let Some(size) = args.size.or(track_size) else {
         return Err(usage("give --size WxH (the track has no image size)"));
     };

@@ -3,12 +3,12 @@
 
 use super::parse_size;
 use crate::cmd::usage;
-use crate::io::{read_file, Input, Output};
+use crate::io::{read_file, read_file_or_stdin, Input, Output};
 use crate::msg;
 use anyhow::Context;
 use serde::Serialize;
-use std::io::{Read, Write as _};
-use std::path::PathBuf;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use vbhas_calib::{
     key_triangle_pose, vector_from_rotation, Camera, CameraDocument, Distortion, Intrinsics,
     KeyTriangle, KeyTrianglePose, Pose, PoseParams,
@@ -106,13 +106,53 @@ fn parse_point(s: &str) -> Result<[f64; 2], String> {
     numbers(s, "CX,CY")
 }
 
+/// The pixels of `joints` from a track2d input (`-` for stdin; one frame of
+/// one camera) or given directly (`--pixels`), with the track's image size;
+/// `what` names the method in errors.
+pub(super) fn joint_pixels<const N: usize>(
+    input: Option<&Path>,
+    pixels: Option<JointPixels<N>>,
+    frame: Option<usize>,
+    camera: Option<&str>,
+    joints: [&str; N],
+    what: &str,
+) -> anyhow::Result<(JointPixels<N>, Option<[u32; 2]>)> {
+    match (input, pixels) {
+        (Some(path), None) => {
+            let bytes = read_file_or_stdin(path, "track2d")?;
+            let name = Input::from_arg(path).name();
+            let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&name))?;
+            pixels_from_track(
+                &track,
+                &name.display().to_string(),
+                frame,
+                camera,
+                joints,
+                what,
+            )
+        }
+        (None, Some(px)) => {
+            if frame.is_some() || camera.is_some() {
+                return Err(usage(
+                    "--frame and --camera select in a track2d input, not --pixels",
+                ));
+            }
+            Ok((px, None))
+        }
+        _ => Err(usage(format!(
+            "give a track2d input or --pixels with the {N} joints' X,Y ({})",
+            joints.join(", ")
+        ))),
+    }
+}
+
 /// Pixels of N named joints.
 pub(super) type JointPixels<const N: usize> = [[f64; 2]; N];
 
 /// The pixels of `joints` from one frame and camera of a track (its first
 /// frame and only camera by default), with the track's image size; `what`
 /// names the method in errors.
-pub(super) fn pixels_from_track<const N: usize>(
+fn pixels_from_track<const N: usize>(
     track: &Track2d,
     name: &str,
     frame: Option<usize>,
@@ -236,41 +276,14 @@ struct Report {
 /// Runs `vbhas calib pose`.
 pub fn run(args: PoseArgs) -> anyhow::Result<()> {
     let output = Output::from_arg(args.output.as_deref());
-    let (pixels, track_size) = match (&args.input, args.pixels) {
-        (Some(path), None) => {
-            let input = Input::from_arg(path);
-            let bytes = match &input {
-                Input::Stdin => {
-                    let mut b = Vec::new();
-                    std::io::stdin()
-                        .lock()
-                        .read_to_end(&mut b)
-                        .context("cannot read stdin")?;
-                    b
-                }
-                Input::Path(p) => read_file(p)?,
-            };
-            let name = input.name().display().to_string();
-            let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(input.name()))?;
-            pixels_from_track(
-                &track,
-                &name,
-                args.frame,
-                args.camera.as_deref(),
-                KEY,
-                "the key triangle",
-            )?
-        }
-        (None, Some(px)) => {
-            if args.frame.is_some() || args.camera.is_some() {
-                return Err(usage(
-                    "--frame and --camera select in a track2d input, not --pixels",
-                ));
-            }
-            (px, None)
-        }
-        _ => return Err(usage("give a track2d input or --pixels LX,LY,RX,RY,CX,CY")),
-    };
+    let (pixels, track_size) = joint_pixels(
+        args.input.as_deref(),
+        args.pixels,
+        args.frame,
+        args.camera.as_deref(),
+        KEY,
+        "the key triangle",
+    )?;
     let mut size = args.size.or(track_size);
     let model = match (args.sides, args.height, &args.skeleton) {
         (Some([lr, cl, cr]), _, _) => KeyTriangle::from_sides(lr, cl, cr)?,
