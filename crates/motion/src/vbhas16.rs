@@ -460,17 +460,8 @@ fn kabsch(pairs: &[(DVec3, DVec3, f64)]) -> Option<DQuat> {
     }
     let d = (u * vt).determinant().signum();
     let r = u * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, d)) * vt;
-    let m = DMat3::from_cols_array(&[
-        r[(0, 0)],
-        r[(1, 0)],
-        r[(2, 0)],
-        r[(0, 1)],
-        r[(1, 1)],
-        r[(2, 1)],
-        r[(0, 2)],
-        r[(1, 2)],
-        r[(2, 2)],
-    ]);
+    // nalgebra stores column-major, the order from_cols_slice reads.
+    let m = DMat3::from_cols_slice(r.as_slice());
     Some(DQuat::from_mat3(&m).normalize())
 }
 

@@ -87,17 +87,8 @@ impl View {
             }
         }
         let r = camera.pose.rotation();
-        let cam_from_world = DMat3::from_cols_array(&[
-            r[(0, 0)],
-            r[(1, 0)],
-            r[(2, 0)],
-            r[(0, 1)],
-            r[(1, 1)],
-            r[(2, 1)],
-            r[(0, 2)],
-            r[(1, 2)],
-            r[(2, 2)],
-        ]);
+        // nalgebra stores column-major, the order from_cols_slice reads.
+        let cam_from_world = DMat3::from_cols_slice(r.as_slice());
         let t = DVec3::new(camera.pose.t.x, camera.pose.t.y, camera.pose.t.z);
         let light = (cam_from_world * DVec3::from_array(LIGHT_WORLD).normalize()).as_vec3();
         Ok(View {
