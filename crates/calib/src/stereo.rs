@@ -26,7 +26,7 @@
 //! ones, `X_r = R·X_l + T`, in the unit of the target.
 
 use crate::lm::{self, LmOptions};
-use crate::zhang::pose_from_homography;
+use crate::zhang::{check_view_points, pose_from_homography};
 use crate::{
     d_rotate_d_vector, homography, rotation_from_vector, skew_matrix, vector_from_rotation,
     CalibError, Camera, CameraDocument, Intrinsics, Pose, Result,
@@ -367,22 +367,7 @@ pub fn calibrate_stereo(
     }
     for (v, (pl, pr)) in views.iter().enumerate() {
         for (side, pts) in [("left", pl), ("right", pr)] {
-            if pts.len() != model.len() {
-                return Err(CalibError::PointCountMismatch {
-                    view: v,
-                    found: pts.len(),
-                    expected: model.len(),
-                });
-            }
-            if let Some(i) = pts
-                .iter()
-                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-            {
-                return Err(CalibError::NotFinite {
-                    what: format!("view {v} {side} point"),
-                    index: i,
-                });
-            }
+            check_view_points(pts, model.len(), v, || format!("view {v} {side} point"))?;
         }
     }
     let mut lp = Vec::with_capacity(views.len());

@@ -456,6 +456,33 @@ fn residuals(
     Some((r, j))
 }
 
+/// One view's image points: one per model point (`expected`), all finite;
+/// `what` names a point in the error (`view 2 point`).
+pub(crate) fn check_view_points(
+    points: &[[f64; 2]],
+    expected: usize,
+    view: usize,
+    what: impl FnOnce() -> String,
+) -> Result<()> {
+    if points.len() != expected {
+        return Err(CalibError::PointCountMismatch {
+            view,
+            found: points.len(),
+            expected,
+        });
+    }
+    if let Some(i) = points
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(CalibError::NotFinite {
+            what: what(),
+            index: i,
+        });
+    }
+    Ok(())
+}
+
 fn check_input(model: &[[f64; 2]], views: &[Vec<[f64; 2]>]) -> Result<()> {
     if views.len() < 3 {
         return Err(CalibError::TooFewViews {
@@ -474,22 +501,7 @@ fn check_input(model: &[[f64; 2]], views: &[Vec<[f64; 2]>]) -> Result<()> {
         });
     }
     for (vi, view) in views.iter().enumerate() {
-        if view.len() != model.len() {
-            return Err(CalibError::PointCountMismatch {
-                view: vi,
-                found: view.len(),
-                expected: model.len(),
-            });
-        }
-        if let Some(i) = view
-            .iter()
-            .position(|p| !(p[0].is_finite() && p[1].is_finite()))
-        {
-            return Err(CalibError::NotFinite {
-                what: format!("view {vi} point"),
-                index: i,
-            });
-        }
+        check_view_points(view, model.len(), vi, || format!("view {vi} point"))?;
     }
     if model.len() < 4 {
         return Err(CalibError::TooFewPoints {
