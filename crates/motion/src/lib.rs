@@ -11,6 +11,8 @@
 //! # Book
 //! - §6.1.2.1, §6.3.1: the 16-joint skeleton; spec 06 §0.2, spec 02 §1.3.
 //! - eq. (6-3): forward kinematics; spec 06 §0.3.
+//! - joint positions → BVH rotations: spec 02 §3.12 (ours; the book stops at
+//!   joint coordinates).
 //!
 //! # Entry points
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
@@ -24,6 +26,8 @@
 //!   a motion ([`Points3d::from_motion`]), to and from JSON, to CSV.
 //! - [`camera`]: the pinhole camera with Brown–Conrady distortion, its
 //!   projection with Jacobians, and the `camera` and `rig` documents.
+//! - [`fit_vbhas16`]: world joint positions → the vbhas16 rotations whose
+//!   FK reproduces them (spec 02 §3.12), for writing captures as BVH.
 //! - [`Track2d`]: the `track2d` document (joint pixels per frame and
 //!   camera, with reliability and state).
 //! - [`read_document`] / [`write_document`]: the `{"vbhas": kind, "version"}`
@@ -56,6 +60,7 @@ mod gltf;
 mod motion;
 mod number;
 mod points3d;
+mod pose_fit;
 mod rotation;
 mod skeleton;
 mod track2d;
@@ -74,6 +79,7 @@ pub use gltf::{gltf_bytes, GltfFormat};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
 pub use points3d::{Points3d, Points3dFrame, POINTS3D_KIND, POINTS3D_VERSION};
+pub use pose_fit::{fit_vbhas16, fit_vbhas16_report, Vbhas16Fit};
 pub use rotation::{
     continuous_expmaps, euler_from_quat, expmap_from_quat, make_continuous, quat_from_euler,
     quat_from_expmap, Axis,

@@ -66,7 +66,7 @@ pub const VBHAS16_PARENTS: [Option<usize>; 16] = [
 
 /// The one child of each single-child joint (limbs and neck); `None` for
 /// leaves and the two branching joints, Root and Chest.
-const CHILD: [Option<usize>; 16] = [
+pub(crate) const CHILD: [Option<usize>; 16] = [
     None,
     Some(4),
     Some(5),
@@ -436,7 +436,7 @@ impl JointMap {
 
 /// `orientation` turned by the smallest rotation that takes the rest vector
 /// `rest` (in its frame) onto the observed world vector `want`.
-fn swing_towards(orientation: DQuat, rest: DVec3, want: DVec3) -> DQuat {
+pub(crate) fn swing_towards(orientation: DQuat, rest: DVec3, want: DVec3) -> DQuat {
     match ((orientation * rest).try_normalize(), want.try_normalize()) {
         (Some(h), Some(w)) => (DQuat::from_rotation_arc(h, w) * orientation).normalize(),
         _ => orientation,
@@ -446,7 +446,7 @@ fn swing_towards(orientation: DQuat, rest: DVec3, want: DVec3) -> DQuat {
 /// The rotation that best takes each rest vector onto its observed one, in
 /// the weighted least-squares sense (Kabsch), with the reflection case
 /// excluded. `None` when the vectors do not determine a rotation.
-fn kabsch(pairs: &[(DVec3, DVec3, f64)]) -> Option<DQuat> {
+pub(crate) fn kabsch(pairs: &[(DVec3, DVec3, f64)]) -> Option<DQuat> {
     let mut h = nalgebra::Matrix3::<f64>::zeros();
     for (rest, obs, w) in pairs {
         let a = nalgebra::Vector3::new(rest.x, rest.y, rest.z);
