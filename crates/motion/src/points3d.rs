@@ -15,7 +15,8 @@
 use crate::document::{read_document, write_document};
 use crate::fk::fk_all;
 use crate::number::push_f64;
-use crate::{Motion, MotionError, Result, Unit};
+use crate::vbhas16::find_vbhas16;
+use crate::{Motion, MotionError, Result, Unit, VBHAS16_JOINTS};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
@@ -221,6 +222,46 @@ impl Points3d {
     pub fn position(&self, k: usize, j: usize) -> Option<DVec3> {
         self.frames.get(k)?.positions.get(j).copied().flatten()
     }
+
+    /// The positions of the 16 vbhas16 joints in every frame, in
+    /// [`VBHAS16_JOINTS`] order, picked by name (other joints, such as end
+    /// sites, are ignored): the input of [`crate::fit_vbhas16`].
+    ///
+    /// # Errors
+    /// A vbhas16 joint the document does not have (all such joints named), or
+    /// a frame where one of them is unknown (`null`) or not finite.
+    pub fn vbhas16_positions(&self) -> Result<Vec<[DVec3; 16]>> {
+        let index =
+            find_vbhas16(|name| self.joints.iter().position(|j| j == name)).map_err(|missing| {
+                MotionError::invalid(format!(
+                    "points3d has no vbhas16 joint {} (it names {})",
+                    missing.join(", "),
+                    self.joints.join(", ")
+                ))
+            })?;
+        self.frames
+            .iter()
+            .enumerate()
+            .map(|(k, f)| {
+                let mut out = [DVec3::ZERO; 16];
+                for (j, &i) in index.iter().enumerate() {
+                    out[j] = match f.positions.get(i).copied().flatten() {
+                        Some(p) if p.is_finite() => p,
+                        _ => {
+                            return Err(MotionError::Frame {
+                                frame: k,
+                                message: format!(
+                                    "'{}' has no finite position; fitting needs all 16 joints",
+                                    VBHAS16_JOINTS[j]
+                                ),
+                            })
+                        }
+                    };
+                }
+                Ok(out)
+            })
+            .collect()
+    }
 }
 
 #[cfg(test)]
@@ -328,6 +369,33 @@ mod tests {
                 .to_string();
             assert!(e.contains(want), "{tail}: {e}");
         }
+    }
+
+    #[test]
+    fn vbhas16_positions_pick_joints_by_name() -> Result<()> {
+        let s = crate::vbhas16_skeleton(1.75, Unit::Cm)?;
+        let mut m = Motion::zeros(s, 0.5, 2);
+        m.values[1] = 100.0; // Root Yposition, cm
+        let mut p = Points3d::from_motion(&m);
+        let got = p.vbhas16_positions()?;
+        assert_eq!(got.len(), 2);
+        // Frame 0: Root at 1 m; L_Knee 0.055·Hs to its left, 0.27·Hs below.
+        assert!((got[0][0] - DVec3::new(0.0, 1.0, 0.0)).length() < 1e-12);
+        let knee = DVec3::new(0.055 * 1.75, 1.0 - 0.27 * 1.75, 0.0);
+        assert!((got[0][4] - knee).length() < 1e-12, "{}", got[0][4]);
+        let knee = p.joints.iter().position(|j| j == "L_Knee").unwrap();
+        p.frames[1].positions[knee] = None;
+        let e = p.vbhas16_positions().unwrap_err().to_string();
+        assert!(
+            e.starts_with("frame 1: 'L_Knee' has no finite position"),
+            "{e}"
+        );
+        let e = toy().vbhas16_positions().unwrap_err().to_string();
+        assert!(
+            e.contains("no vbhas16 joint Root, L_Hip") && e.contains("names Hips, Head"),
+            "{e}"
+        );
+        Ok(())
     }
 
     #[test]

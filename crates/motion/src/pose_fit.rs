@@ -25,7 +25,7 @@
 use crate::fk::fk_all;
 use crate::motion::{LocalTransform, Motion};
 use crate::skeleton::{Channel, Skeleton};
-use crate::vbhas16::{kabsch, swing_towards, CHILD, VBHAS16_JOINTS, VBHAS16_PARENTS};
+use crate::vbhas16::{find_vbhas16, kabsch, swing_towards, CHILD, VBHAS16_JOINTS, VBHAS16_PARENTS};
 use crate::{MotionError, Result};
 use glam::{DQuat, DVec3};
 
@@ -163,20 +163,12 @@ pub fn fit_vbhas16_report(
 /// channels on the root, three rotation axes on every joint that is not a
 /// leaf.
 fn vbhas16_nodes(skeleton: &Skeleton) -> Result<[usize; 16]> {
-    let found = VBHAS16_JOINTS.map(|name| skeleton.index_of(name));
-    let missing: Vec<&str> = VBHAS16_JOINTS
-        .iter()
-        .zip(&found)
-        .filter(|(_, f)| f.is_none())
-        .map(|(n, _)| *n)
-        .collect();
-    if !missing.is_empty() {
-        return Err(MotionError::invalid(format!(
+    let node_of = find_vbhas16(|name| skeleton.index_of(name)).map_err(|missing| {
+        MotionError::invalid(format!(
             "not a vbhas16 skeleton: no joint named {} (retarget the skeleton onto vbhas16 first)",
             missing.join(", ")
-        )));
-    }
-    let node_of = found.map(|f| f.unwrap_or(0));
+        ))
+    })?;
     let joints = &skeleton.joints;
     for j in 0..16 {
         let joint = &joints[node_of[j]];

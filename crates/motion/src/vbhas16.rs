@@ -434,6 +434,25 @@ impl JointMap {
     }
 }
 
+/// The index `find` gives each of the 16 joint names, or the names it finds
+/// nothing for.
+pub(crate) fn find_vbhas16(
+    find: impl Fn(&str) -> Option<usize>,
+) -> std::result::Result<[usize; 16], Vec<&'static str>> {
+    let found = VBHAS16_JOINTS.map(find);
+    let missing: Vec<&str> = VBHAS16_JOINTS
+        .iter()
+        .zip(&found)
+        .filter(|(_, f)| f.is_none())
+        .map(|(n, _)| *n)
+        .collect();
+    if missing.is_empty() {
+        Ok(found.map(|f| f.unwrap_or(0)))
+    } else {
+        Err(missing)
+    }
+}
+
 /// `orientation` turned by the smallest rotation that takes the rest vector
 /// `rest` (in its frame) onto the observed world vector `want`.
 pub(crate) fn swing_towards(orientation: DQuat, rest: DVec3, want: DVec3) -> DQuat {

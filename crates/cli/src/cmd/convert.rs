@@ -1,18 +1,25 @@
 //! `vbhas convert`: a motion into another format, unit, rate, range or
-//! skeleton.
+//! skeleton; or a `points3d` document of vbhas16 joints into a motion, by
+//! fitting the skeleton's rotations to the positions (spec 02 §3.12).
 
 use super::{parse_fps, usage, FrameRange, MotionInput};
-use crate::io::{has_extension, Output};
+use crate::io::{has_extension, read_file_or_stdin, Input, Output};
 use crate::msg;
 use std::path::{Path, PathBuf};
 use vbhas_motion::{
-    bvh_bytes, gltf_bytes, retarget_vbhas16, GltfFormat, JointMap, MotionError, Points3d, Unit,
+    bvh_bytes, fit_vbhas16_report, gltf_bytes, read_bvh, retarget_vbhas16, vbhas16_skeleton,
+    BvhReadOptions, GltfFormat, JointMap, Motion, MotionError, Points3d, Skeleton, Unit,
 };
 
 /// Convert a motion to BVH, glTF, points3d JSON or CSV.
 ///
 /// Reads BVH (or AMC with --asf), then cuts (--frames), resamples (--fps),
 /// retargets (--skeleton) and rescales (--out-unit), in that order.
+///
+/// With --skeleton-from or --height the input is a points3d document of the
+/// 16 vbhas16 joints instead (as `vbhas recon` writes): the skeleton's joint
+/// rotations are fitted so that its FK reproduces the positions, and the
+/// motion goes on through the same steps.
 #[derive(clap::Args)]
 #[command(
     after_help = "Without options, BVH to BVH is lossless: every number comes back as read.\n\n\
@@ -21,7 +28,9 @@ use vbhas_motion::{
     vbhas convert walk.bvh --frames 120:240 --fps 30 --out-unit m -o step.bvh\n  \
     vbhas convert walk.bvh -o walk_pos.csv --out-unit cm\n  \
     vbhas convert 01_01.amc --asf 01.asf --skeleton vbhas16 -o 01_01_16.bvh\n  \
-    cat walk.bvh | vbhas convert - --to points3d | jq .fps"
+    cat walk.bvh | vbhas convert - --to points3d | jq .fps\n  \
+    vbhas convert walk.points3d.json --skeleton-from actor.bvh -o walk.bvh\n  \
+    vbhas convert walk.points3d.json --height 1.68 --fps 30 -o walk.bvh"
 )]
 pub struct Args {
     #[command(flatten)]
@@ -48,10 +57,29 @@ pub struct Args {
     /// (CMU ASF and BVH, 3ds Max, Mixamo and Unity-humanoid conventions).
     #[arg(long, value_enum, value_name = "NAME")]
     pub skeleton: Option<TargetSkeleton>,
-    /// With --skeleton vbhas16: a joint_map document naming the source joint
-    /// of each vbhas16 joint, for skeletons no known naming fits.
-    #[arg(long, value_name = "MAP.json", requires = "skeleton")]
+    /// With --skeleton vbhas16 or --skeleton-from: a joint_map document
+    /// naming the source joint of each vbhas16 joint, for skeletons no known
+    /// naming fits.
+    #[arg(long, value_name = "MAP.json")]
     pub joint_map: Option<PathBuf>,
+    /// Read the input as a points3d document of vbhas16 joints and fit the
+    /// skeleton of this BVH file to it (retargeted onto vbhas16 by joint
+    /// names; --unit gives this file's unit). The output keeps its unit.
+    #[arg(long, value_name = "SKEL.bvh", conflicts_with = "height")]
+    pub skeleton_from: Option<PathBuf>,
+    /// Read the input as a points3d document of vbhas16 joints and fit the
+    /// default vbhas16 skeleton of a subject this tall (metres), written in
+    /// centimetres.
+    #[arg(long, value_name = "M", value_parser = parse_height)]
+    pub height: Option<f64>,
+}
+
+/// A subject height in metres: finite and positive.
+fn parse_height(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("expected a positive height in metres, found '{s}'")),
+    }
 }
 
 /// What `convert` writes.
@@ -115,9 +143,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ));
     }
 
-    let name = args.input.source().name();
+    if args.joint_map.is_some() && args.skeleton.is_none() && args.skeleton_from.is_none() {
+        return Err(usage(
+            "--joint-map needs --skeleton vbhas16 or --skeleton-from",
+        ));
+    }
+    let source = args.input.source();
+    let name = source.name();
     let in_file = |e: MotionError| e.in_file(&name);
-    let mut motion = args.input.read()?;
+    let fitting = args.skeleton_from.is_some() || args.height.is_some();
+    let mut motion = if fitting {
+        if args.input.asf.is_some() {
+            return Err(usage(
+                "--asf reads an AMC motion; a points3d input takes --skeleton-from or --height",
+            ));
+        }
+        let skeleton = fit_skeleton(&args)?;
+        fit_points3d(&source, &skeleton)?
+    } else {
+        if let Input::Path(p) = &source {
+            if has_extension(p, "json") {
+                return Err(usage(format!(
+                    "{}: a points3d input needs a skeleton to fit: \
+                     give --skeleton-from SKEL.bvh or --height M",
+                    p.display()
+                )));
+            }
+        }
+        args.input.read()?
+    };
     if let Some(range) = args.frames {
         let (start, end) = range.resolve(motion.frames());
         motion = motion.slice(start, end).map_err(in_file)?;
@@ -155,3 +209,62 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     output.write(&bytes)
 }
+
+/// The vbhas16 skeleton a points3d input is fitted to: `--skeleton-from`'s,
+/// retargeted onto vbhas16, or the default one of `--height`.
+fn fit_skeleton(args: &Args) -> anyhow::Result<Skeleton> {
+    let Some(path) = &args.skeleton_from else {
+        let height = args.height.unwrap_or_default();
+        return Ok(vbhas16_skeleton(height, Unit::Cm)?);
+    };
+    let options = BvhReadOptions {
+        unit: args.input.unit,
+    };
+    let motion = read_bvh(path, options)?;
+    let map = match &args.joint_map {
+        Some(map) => Some(JointMap::read(&motion.skeleton, map)?),
+        None => None,
+    };
+    // The skeleton is all that is needed: one frame retargets it.
+    let first = motion.slice(0, 1).map_err(|e| e.in_file(path))?;
+    Ok(retarget_vbhas16(&first, map.as_ref())
+        .map_err(|e| e.in_file(path))?
+        .skeleton)
+}
+
+/// Reads a points3d document and fits `skeleton` to its vbhas16 joints,
+/// saying how far the fitted joints lie from the input.
+fn fit_points3d(source: &Input, skeleton: &Skeleton) -> anyhow::Result<Motion> {
+    let name = source.name();
+    let in_file = |e: MotionError| e.in_file(&name);
+    let text = match source {
+        Input::Stdin => read_file_or_stdin(Path::new("-"), "points3d document")?,
+        Input::Path(p) => read_file_or_stdin(p, "points3d document")?,
+    };
+    let doc = Points3d::from_json(&text).map_err(in_file)?;
+    let positions = doc.vbhas16_positions().map_err(in_file)?;
+    let fit = fit_vbhas16_report(skeleton, &positions, 1.0 / doc.fps).map_err(in_file)?;
+    let report = format!(
+        "{}: fitted {} frames; FK error mean {:.3} mm, max {:.3} mm (frame {}, {})",
+        name.display(),
+        positions.len(),
+        fit.mean_error_m * 1e3,
+        fit.max_error_m * 1e3,
+        fit.worst_frame,
+        fit.worst_joint
+    );
+    // Sub-millimetre is what a skeleton that fits the positions gives; more
+    // means its bone lengths differ from the observed ones (spec 02 §3.12).
+    if fit.max_error_m > MAX_QUIET_FIT_ERROR_M {
+        msg::warn(format_args!(
+            "{report}: the skeleton's bone lengths differ from the positions'"
+        ));
+    } else {
+        msg::info(report);
+    }
+    Ok(fit.motion)
+}
+
+/// Above this FK error (metres) a fit warns [O]: 1 mm, the precision issue 7
+/// asks of a fit whose skeleton matches the positions.
+const MAX_QUIET_FIT_ERROR_M: f64 = 1e-3;
