@@ -26,6 +26,8 @@
 //!   projection with Jacobians, and the `camera` and `rig` documents.
 //! - [`Track2d`]: the `track2d` document (joint pixels per frame and
 //!   camera, with reliability and state).
+//! - [`Labels`] and [`Corrections`]: the `labels` and `corrections`
+//!   documents (joint pixels a user gives a tracker).
 //! - [`read_document`] / [`write_document`]: the `{"vbhas": kind, "version"}`
 //!   envelope every JSON document shares (DESIGN §4).
 //!
@@ -53,6 +55,7 @@ mod document;
 mod error;
 mod fk;
 mod gltf;
+mod labels;
 mod motion;
 mod number;
 mod points3d;
@@ -71,6 +74,10 @@ pub use document::{check_document_header, read_document, write_document};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
 pub use gltf::{gltf_bytes, GltfFormat};
+pub use labels::{
+    pixel_in_image, Correction, Corrections, DepthHint, Labels, CORRECTIONS_KIND,
+    CORRECTIONS_VERSION, LABELS_KIND, LABELS_VERSION,
+};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
 pub use points3d::{Points3d, Points3dFrame, POINTS3D_KIND, POINTS3D_VERSION};

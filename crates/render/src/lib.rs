@@ -81,8 +81,8 @@ pub use encode::{encode, Format};
 pub use error::{RenderError, Result};
 pub use look::{add_noise, background, Background, Look, RenderParams, SplitMix64, BLUR_SAMPLES};
 pub use overlay::{
-    contact_sheet, draw_track, frame_paths, natural_cmp, overlay_frames, parents_by_name,
-    read_frame, thumbnail, RESULT_COLOUR, TRUTH_COLOUR,
+    contact_sheet, draw_track, frame_paths, frame_paths_with, natural_cmp, overlay_frames,
+    parents_by_name, read_frame, thumbnail, RESULT_COLOUR, TRUTH_COLOUR,
 };
 pub use raster::{render_into, FrameBuffers, View};
 pub use sequence::{

@@ -151,6 +151,15 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 /// [`RenderError::Image`] when the folder cannot be read or holds no
 /// frames.
 pub fn frame_paths(dir: &Path) -> Result<Vec<PathBuf>> {
+    frame_paths_with(dir, &FRAME_EXTENSIONS)
+}
+
+/// [`frame_paths`] for files with any of `extensions` (without the dot,
+/// any case), e.g. a reader that decodes OpenEXR too.
+///
+/// # Errors
+/// As [`frame_paths`].
+pub fn frame_paths_with(dir: &Path, extensions: &[&str]) -> Result<Vec<PathBuf>> {
     let entries = std::fs::read_dir(dir).map_err(|e| RenderError::image(dir, e))?;
     let mut out: Vec<(String, PathBuf)> = Vec::new();
     for entry in entries {
@@ -160,7 +169,7 @@ pub fn frame_paths(dir: &Path) -> Result<Vec<PathBuf>> {
             && path
                 .extension()
                 .and_then(|e| e.to_str())
-                .is_some_and(|e| FRAME_EXTENSIONS.iter().any(|x| e.eq_ignore_ascii_case(x)));
+                .is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)));
         if is_frame {
             out.push((entry.file_name().to_string_lossy().into_owned(), path));
         }
@@ -168,7 +177,7 @@ pub fn frame_paths(dir: &Path) -> Result<Vec<PathBuf>> {
     if out.is_empty() {
         return Err(RenderError::image(
             dir,
-            format!("no frames ({}) in this folder", FRAME_EXTENSIONS.join(", ")),
+            format!("no frames ({}) in this folder", extensions.join(", ")),
         ));
     }
     out.sort_by(|a, b| natural_cmp(&a.0, &b.0));

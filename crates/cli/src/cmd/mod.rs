@@ -14,6 +14,7 @@ pub mod keyframe;
 pub mod overlay;
 pub mod render;
 pub mod segment;
+pub mod track;
 
 use crate::io::{Input, MotionSource};
 use std::fmt;

@@ -1,0 +1,1209 @@
+//! The tracker of book §2.1.2 (spec 02 §3.1–3.7): 15 morph-blocks, one per
+//! bone, built from the 16 labelled joints of the seed frame and tracked
+//! from the head down. The head block's anchor is free, searched on the
+//! ring path around its Kalman prediction; every other block is anchored at
+//! its parent's joint as tracked in the same frame, so only its angle and
+//! length are searched. Reliability and interpolation are a post-pass
+//! ([`crate::reliability`]).
+
+use crate::frames::Frame;
+use crate::kalman::{HeadKalman, KalmanParams};
+use crate::morph_block::{
+    compare, grid_size, resample_patch, sample_block, Block, Patch, Reference, Score,
+    SimilarityParams,
+};
+use crate::reliability::{finish, OcclusionInterp};
+use crate::search::{predict_angle, predict_head_height, ring_search, LimbPredictor};
+use crate::{Result, TrackError};
+use glam::DVec2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use std::collections::{HashMap, VecDeque};
+use vbhas_motion::{pixel_in_image, Corrections, Labels, Track2d, VBHAS16_JOINTS};
+
+/// Indices of [`VBHAS16_JOINTS`].
+mod j {
+    pub const ROOT: usize = 0;
+    pub const L_HIP: usize = 1;
+    pub const R_HIP: usize = 2;
+    pub const CHEST: usize = 3;
+    pub const L_KNEE: usize = 4;
+    pub const R_KNEE: usize = 5;
+    pub const NECK: usize = 6;
+    pub const L_SHOULDER: usize = 7;
+    pub const R_SHOULDER: usize = 8;
+    pub const L_ANKLE: usize = 9;
+    pub const R_ANKLE: usize = 10;
+    pub const HEAD: usize = 11;
+    pub const L_ELBOW: usize = 12;
+    pub const R_ELBOW: usize = 13;
+    pub const L_WRIST: usize = 14;
+    pub const R_WRIST: usize = 15;
+}
+use j::*;
+
+/// What kind of block a bone is: it sets the search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BoneKind {
+    /// The head: free anchor (the head point), Kalman-predicted.
+    Head,
+    /// Neck, trunk, shoulders, hips: anchored, `Δθ_torso`.
+    Torso,
+    /// Arms and legs: anchored, `Δθ_limb`.
+    Limb,
+}
+
+/// One tracked bone: anchor joint, distal joint, the block's aspect `n/m`
+/// (spec 02 §1.3 table [O]), its length as a fraction of the subject's
+/// height (the same table), its kind and the bone its anchor hangs on.
+#[derive(Debug, Clone, Copy)]
+pub struct Bone {
+    /// The anchor joint (the head point for the head block).
+    pub anchor: usize,
+    /// The distal joint.
+    pub distal: usize,
+    /// Block aspect `n/m`.
+    pub aspect: f64,
+    /// Length / subject height.
+    pub height_fraction: f64,
+    /// The search it gets.
+    pub kind: BoneKind,
+}
+
+const fn bone(anchor: usize, distal: usize, aspect: f64, frac: f64, kind: BoneKind) -> Bone {
+    Bone {
+        anchor,
+        distal,
+        aspect,
+        height_fraction: frac,
+        kind,
+    }
+}
+
+/// The 15 blocks in tracking order, "from top to bottom" [B] (spec 02
+/// §3.2): head; neck→chest, chest→root; shoulders; upper arms, forearms;
+/// hips; thighs, shanks. Every anchor is tracked before its block.
+pub const BONES: [Bone; 15] = [
+    bone(HEAD, NECK, 0.65, 0.160, BoneKind::Head),
+    bone(NECK, CHEST, 1.6, 0.120, BoneKind::Torso),
+    bone(CHEST, ROOT, 1.0, 0.170, BoneKind::Torso),
+    bone(CHEST, L_SHOULDER, 0.4, 0.141, BoneKind::Torso),
+    bone(CHEST, R_SHOULDER, 0.4, 0.141, BoneKind::Torso),
+    bone(L_SHOULDER, L_ELBOW, 0.30, 0.186, BoneKind::Limb),
+    bone(R_SHOULDER, R_ELBOW, 0.30, 0.186, BoneKind::Limb),
+    bone(L_ELBOW, L_WRIST, 0.30, 0.146, BoneKind::Limb),
+    bone(R_ELBOW, R_WRIST, 0.30, 0.146, BoneKind::Limb),
+    bone(ROOT, L_HIP, 1.0, 0.0625, BoneKind::Torso),
+    bone(ROOT, R_HIP, 1.0, 0.0625, BoneKind::Torso),
+    bone(L_HIP, L_KNEE, 0.35, 0.240, BoneKind::Limb),
+    bone(R_HIP, R_KNEE, 0.35, 0.240, BoneKind::Limb),
+    bone(L_KNEE, L_ANKLE, 0.25, 0.245, BoneKind::Limb),
+    bone(R_KNEE, R_ANKLE, 0.25, 0.245, BoneKind::Limb),
+];
+
+/// The bone whose block places joint `joint` (the head block places both
+/// `Head` and `Neck`).
+pub fn bone_of(joint: usize) -> usize {
+    if joint == HEAD {
+        return 0;
+    }
+    BONES
+        .iter()
+        .position(|b| b.distal == joint)
+        .unwrap_or_default()
+}
+
+/// Every parameter of the tracker, with the defaults of spec 02 §7.4 (tags
+/// as the spec: [B] the book, [O] ours).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrackParams {
+    /// Frames per second of the output document.
+    pub fps: f64,
+    /// The head's Kalman filter (§3.3).
+    pub kalman: KalmanParams,
+    /// The block similarity (§3.4).
+    pub similarity: SimilarityParams,
+    /// Colour-model blend `λ`: `M ← (1−λ)·M + λ·M_new` [O] (§3.4).
+    pub lambda: f64,
+    /// Head angle half-range `Δθ_head`, degrees [O].
+    pub head_dtheta_deg: f64,
+    /// Head length half-range `Δm = max(head_dm_min_px, head_dm_frac·h)`.
+    pub head_dm_frac: f64,
+    /// See `head_dm_frac`, px.
+    pub head_dm_min_px: f64,
+    /// Largest change of the predicted head height per frame (2-14 guard).
+    pub head_max_change: f64,
+    /// Bounds of the head search radius `R_max`, px [O].
+    pub head_radius_px: [f64; 2],
+    /// Trunk block angle half-range `Δθ_torso`, degrees [O].
+    pub torso_dtheta_deg: f64,
+    /// Limb block angle half-range `Δθ_limb`, degrees [O].
+    pub limb_dtheta_deg: f64,
+    /// Relative length half-range `δm` of trunk and limb blocks [O].
+    pub dm_frac: f64,
+    /// Shortest block, px [O].
+    pub min_m_px: f64,
+    /// Angle step of the fine search, degrees [O].
+    pub theta_step_deg: f64,
+    /// Coarse-to-fine [O]: the whole range is scanned every
+    /// `coarse_theta_steps` angle steps and `coarse_m_steps` length steps,
+    /// then the best is refined at single steps around it. 1 and 1 scan
+    /// every candidate, as the spec's exhaustive search.
+    pub coarse_theta_steps: usize,
+    /// See `coarse_theta_steps`.
+    pub coarse_m_steps: usize,
+    /// Limb angle predictor (§3.6).
+    pub limb_predictor: LimbPredictor,
+    /// Low reliability: `D > κ·D_ref` [O] (§3.7).
+    pub kappa: f64,
+    /// `D_ref` is the median `D` of the last this many reliable frames [O].
+    pub ref_window: usize,
+    /// Floor of `D_ref` [O] (normalized similarity).
+    pub d_ref_floor: f64,
+    /// Longest low-reliability run that is interpolated, frames [O].
+    pub max_gap: usize,
+    /// What the interpolation fills (§3.7).
+    pub occlusion_interp: OcclusionInterp,
+    /// A candidate with fewer of its cells on the image is not a match; a
+    /// block with no such candidate is lost [O].
+    pub min_valid_fraction: f64,
+    /// How far past its distal joint a block is compared, as a fraction of
+    /// its length [O] (0 is the book's block).
+    pub extend_frac: f64,
+}
+
+impl Default for TrackParams {
+    fn default() -> Self {
+        TrackParams {
+            fps: 30.0,
+            kalman: KalmanParams::default(),
+            similarity: SimilarityParams::default(),
+            lambda: 0.3,
+            head_dtheta_deg: 10.0,
+            head_dm_frac: 0.1,
+            head_dm_min_px: 2.0,
+            head_max_change: 0.2,
+            head_radius_px: [8.0, 40.0],
+            torso_dtheta_deg: 15.0,
+            limb_dtheta_deg: 30.0,
+            dm_frac: 0.2,
+            min_m_px: 3.0,
+            theta_step_deg: 1.0,
+            coarse_theta_steps: 3,
+            coarse_m_steps: 2,
+            limb_predictor: LimbPredictor::Mean,
+            kappa: 1.5,
+            ref_window: 10,
+            d_ref_floor: 0.01,
+            max_gap: 15,
+            occlusion_interp: OcclusionInterp::Subtree,
+            min_valid_fraction: 0.5,
+            extend_frac: 0.25,
+        }
+    }
+}
+
+impl TrackParams {
+    /// Checks that every parameter is usable (finite, positive where it
+    /// must be).
+    ///
+    /// # Errors
+    /// [`TrackError::Invalid`] naming the parameter.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("fps", self.fps),
+            ("kalman.r_px2", self.kalman.r_px2),
+            ("kalman.q", self.kalman.q),
+            ("similarity.epsilon", self.similarity.epsilon),
+            ("theta_step_deg", self.theta_step_deg),
+            ("min_m_px", self.min_m_px),
+            ("kappa", self.kappa),
+            ("head_radius_px[1]", self.head_radius_px[1]),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(TrackError::invalid(format!(
+                    "parameter {name} must be positive, found {v}"
+                )));
+            }
+        }
+        let non_negative = [
+            ("head_dtheta_deg", self.head_dtheta_deg),
+            ("torso_dtheta_deg", self.torso_dtheta_deg),
+            ("limb_dtheta_deg", self.limb_dtheta_deg),
+            ("dm_frac", self.dm_frac),
+            ("head_dm_frac", self.head_dm_frac),
+            ("head_dm_min_px", self.head_dm_min_px),
+            ("head_max_change", self.head_max_change),
+            ("d_ref_floor", self.d_ref_floor),
+            ("extend_frac", self.extend_frac),
+            ("head_radius_px[0]", self.head_radius_px[0]),
+            ("similarity.w1", self.similarity.w1),
+            ("similarity.w2", self.similarity.w2),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(TrackError::invalid(format!(
+                    "parameter {name} must be finite and at least 0, found {v}"
+                )));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.lambda) || !(0.0..=1.0).contains(&self.min_valid_fraction) {
+            return Err(TrackError::invalid(
+                "parameters lambda and min_valid_fraction must lie in [0, 1]",
+            ));
+        }
+        if self.coarse_theta_steps == 0 || self.coarse_m_steps == 0 || self.ref_window == 0 {
+            return Err(TrackError::invalid(
+                "parameters coarse_theta_steps, coarse_m_steps and ref_window must be at least 1",
+            ));
+        }
+        // The search grid must stay small: a step of 1e-9 degrees would
+        // ask for billions of candidates.
+        let steps = |half: f64| half / self.theta_step_deg;
+        if steps(
+            self.head_dtheta_deg
+                .max(self.torso_dtheta_deg)
+                .max(self.limb_dtheta_deg),
+        ) > 720.0
+        {
+            return Err(TrackError::invalid(
+                "theta_step_deg is too small for the angle ranges (over 720 steps each side)",
+            ));
+        }
+        if self.head_radius_px[0] > self.head_radius_px[1] || self.head_radius_px[1] > 200.0 {
+            return Err(TrackError::invalid(
+                "head_radius_px must be [lo, hi] with lo ≤ hi ≤ 200",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The joints a track starts from: all 16, on one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Seed {
+    /// The frame the pixels are on (0-based).
+    pub frame: usize,
+    /// Pixel of each joint of [`VBHAS16_JOINTS`].
+    pub joints: [DVec2; 16],
+    /// The image size the pixels were given for, when known.
+    pub image_size: Option<[u32; 2]>,
+}
+
+impl Seed {
+    /// The seed of a `labels` document: every vbhas16 joint must be
+    /// labelled (the missing ones are named), and no other name may appear.
+    ///
+    /// # Errors
+    /// [`TrackError::MissingJoints`], [`TrackError::Invalid`] for an
+    /// unknown joint name.
+    pub fn from_labels(labels: &Labels) -> Result<Seed> {
+        if let Some(name) = labels
+            .joints
+            .keys()
+            .find(|n| !VBHAS16_JOINTS.contains(&n.as_str()))
+        {
+            return Err(TrackError::invalid(format!(
+                "unknown joint '{name}' in the labels; expected the vbhas16 joints {}",
+                VBHAS16_JOINTS.join(", ")
+            )));
+        }
+        let missing: Vec<String> = VBHAS16_JOINTS
+            .iter()
+            .filter(|n| !labels.joints.contains_key(**n))
+            .map(|n| n.to_string())
+            .collect();
+        if !missing.is_empty() {
+            return Err(TrackError::MissingJoints { missing });
+        }
+        let joints = std::array::from_fn(|i| {
+            let p = labels.joints[VBHAS16_JOINTS[i]];
+            DVec2::new(p[0], p[1])
+        });
+        Ok(Seed {
+            frame: labels.frame,
+            joints,
+            image_size: Some(labels.image_size),
+        })
+    }
+
+    /// The seed of a `track2d` document: its first frame, of camera
+    /// `camera` (or the first camera), as `labels` on frame `first_frame`.
+    ///
+    /// # Errors
+    /// [`TrackError::MissingJoints`] for joints absent or lost there;
+    /// [`TrackError::Invalid`] for an unknown camera or an empty track.
+    pub fn from_track2d(track: &Track2d, camera: Option<&str>) -> Result<Seed> {
+        let cam = match camera {
+            Some(name) => track.camera(name).ok_or_else(|| {
+                TrackError::invalid(format!("the track2d has no camera named '{name}'"))
+            })?,
+            None => track
+                .cameras
+                .first()
+                .ok_or_else(|| TrackError::invalid("the track2d has no cameras"))?,
+        };
+        let frame = cam
+            .frames
+            .first()
+            .ok_or_else(|| TrackError::invalid("the track2d has no frames"))?;
+        let mut missing = Vec::new();
+        let mut joints = [DVec2::ZERO; 16];
+        for (i, name) in VBHAS16_JOINTS.iter().enumerate() {
+            match track.joint_index(name).and_then(|k| frame.px[k]) {
+                Some(p) => joints[i] = DVec2::new(p[0], p[1]),
+                None => missing.push(name.to_string()),
+            }
+        }
+        if !missing.is_empty() {
+            return Err(TrackError::MissingJoints { missing });
+        }
+        Ok(Seed {
+            frame: track.first_frame,
+            joints,
+            image_size: cam.image_size,
+        })
+    }
+
+    /// Checks the seed against the frames: its frame exists, its image size
+    /// (if given) is theirs, and every joint lies on the image (those off
+    /// it are named).
+    ///
+    /// # Errors
+    /// [`TrackError::Frame`] or [`TrackError::Invalid`].
+    pub fn check(&self, frames: usize, size: [u32; 2]) -> Result<()> {
+        if self.frame >= frames {
+            return Err(TrackError::invalid(format!(
+                "the labels are on frame {}, but there are {frames} frames",
+                self.frame
+            )));
+        }
+        if let Some(s) = self.image_size.filter(|s| *s != size) {
+            return Err(TrackError::invalid(format!(
+                "the labels are for a {}x{} image, the frames are {}x{}",
+                s[0], s[1], size[0], size[1]
+            )));
+        }
+        let outside: Vec<String> = self
+            .joints
+            .iter()
+            .zip(VBHAS16_JOINTS)
+            .filter(|(p, _)| !(p.is_finite() && pixel_in_image([p.x, p.y], size)))
+            .map(|(p, n)| format!("{n} at ({}, {})", p.x, p.y))
+            .collect();
+        if !outside.is_empty() {
+            return Err(TrackError::Frame {
+                frame: self.frame,
+                message: format!(
+                    "labels outside the {}x{} image: {}",
+                    size[0],
+                    size[1],
+                    outside.join(", ")
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A user correction: joint `joint` is at `px` on frame `frame`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fix {
+    /// 0-based frame.
+    pub frame: usize,
+    /// Index into [`VBHAS16_JOINTS`].
+    pub joint: usize,
+    /// The pixel.
+    pub px: DVec2,
+}
+
+/// The fixes of a `corrections` document, checked against the frames.
+///
+/// # Errors
+/// [`TrackError::Frame`] for an unknown joint, a frame past the end or a
+/// pixel off the image.
+pub fn fixes_from(corrections: &Corrections, frames: usize, size: [u32; 2]) -> Result<Vec<Fix>> {
+    corrections
+        .corrections
+        .iter()
+        .map(|c| {
+            let bad = |message: String| TrackError::Frame {
+                frame: c.frame,
+                message,
+            };
+            let joint = VBHAS16_JOINTS
+                .iter()
+                .position(|n| *n == c.joint)
+                .ok_or_else(|| {
+                    bad(format!(
+                        "correction of unknown joint '{}'; expected a vbhas16 joint",
+                        c.joint
+                    ))
+                })?;
+            if c.frame >= frames {
+                return Err(bad(format!(
+                    "correction of {} past the last frame ({} frames)",
+                    c.joint, frames
+                )));
+            }
+            if !pixel_in_image([c.x, c.y], size) {
+                return Err(bad(format!(
+                    "correction of {} at ({}, {}) lies off the {}x{} image",
+                    c.joint, c.x, c.y, size[0], size[1]
+                )));
+            }
+            Ok(Fix {
+                frame: c.frame,
+                joint,
+                px: DVec2::new(c.x, c.y),
+            })
+        })
+        .collect()
+}
+
+/// What the tracker found for one block in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BlockRecord {
+    /// The matched block (the last known one when lost).
+    pub block: Block,
+    /// Its dissimilarity `D` to the colour model (0 on the seed frame).
+    pub d: f64,
+    /// The reference `D_ref` it was judged against (`None` before any
+    /// reliable history).
+    pub d_ref: Option<f64>,
+    /// Low reliability: `D > κ·D_ref`.
+    pub low: bool,
+    /// No match (off the image, or its anchor is lost).
+    pub lost: bool,
+    /// Set by the seed or a user correction, not searched.
+    pub fixed: bool,
+}
+
+impl BlockRecord {
+    /// The reliability in `[0, 1]`: `min(1, D_ref / D)` (1 on fixed and
+    /// seed frames, 0 when lost); low reliability is below `1/κ`.
+    pub fn reliability(&self) -> f64 {
+        if self.lost {
+            return 0.0;
+        }
+        if self.fixed {
+            return 1.0;
+        }
+        match self.d_ref {
+            Some(r) if self.d > r => (r / self.d).clamp(0.0, 1.0),
+            _ => 1.0,
+        }
+    }
+}
+
+/// A run of frames a user should look at: low reliability that could not
+/// be interpolated (too long, or touching the start or end of the clip).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FlaggedRun {
+    /// The joint.
+    pub joint: String,
+    /// First frame of the run.
+    pub start: usize,
+    /// One past its last frame.
+    pub end: usize,
+    /// Why it was not interpolated: `too_long`, `at_start`, `at_end`.
+    pub reason: &'static str,
+}
+
+/// The result of a track: the `track2d` document and what lies behind it.
+#[derive(Debug, Clone)]
+pub struct Tracked {
+    /// The joints per frame (one camera, `cam0`).
+    pub track2d: Track2d,
+    /// Per frame, per bone of [`BONES`]: the block as tracked.
+    pub blocks: Vec<Vec<BlockRecord>>,
+    /// Low-reliability runs left for the user.
+    pub flagged: Vec<FlaggedRun>,
+}
+
+/// A bone's colour model: an RGB patch at its own grid, the size of the
+/// block it was taken from (spec 02 §3.4 "colour model update").
+#[derive(Debug, Clone)]
+struct Model {
+    patch: Patch,
+    size: (f64, f64),
+}
+
+impl Model {
+    /// The colours of `block` grown by `ext` past its distal joint.
+    fn take(frame: &Frame, block: &Block, ext: f64) -> Model {
+        let block = &extended(block, ext);
+        let (rows, cols) = grid_size((block.m, block.n), (block.m, block.n));
+        Model {
+            patch: sample_block(frame, block, rows, cols),
+            size: (block.m, block.n),
+        }
+    }
+
+    /// `M ← (1−λ)·M_old + λ·M_new` on the new block's grid.
+    fn blend(&mut self, frame: &Frame, block: &Block, lambda: f64, ext: f64) {
+        let new = Model::take(frame, block, ext);
+        let old = resample_patch(&self.patch, new.patch.rows, new.patch.cols);
+        let l = lambda as f32;
+        let cells = old
+            .cells
+            .iter()
+            .zip(&new.patch.cells)
+            .map(|(o, n)| match (o, n) {
+                (Some(o), Some(n)) => Some(std::array::from_fn(|k| (1.0 - l) * o[k] + l * n[k])),
+                (Some(c), None) | (None, Some(c)) => Some(*c),
+                (None, None) => None,
+            })
+            .collect();
+        self.patch = Patch { cells, ..new.patch };
+        self.size = new.size;
+    }
+}
+
+#[derive(Debug, Clone)]
+struct BoneState {
+    block: Block,
+    /// The angle one frame before `block`'s.
+    prev_theta: Option<f64>,
+    /// The head length one frame before `block`'s (head only).
+    prev_m: Option<f64>,
+    model: Model,
+    aspect: f64,
+    history: VecDeque<f64>,
+}
+
+/// The tracker between frames.
+#[derive(Debug, Clone)]
+struct State {
+    bones: Vec<BoneState>,
+    kalman: HeadKalman,
+    head_lost: bool,
+}
+
+/// Everything one frame's search needs but the state.
+struct Ctx<'a> {
+    params: &'a TrackParams,
+    frame: &'a Frame,
+}
+
+/// A candidate (angle, length) of an anchored block.
+#[derive(Debug, Clone, Copy)]
+struct Cand {
+    anchor: DVec2,
+    theta: f64,
+    m: f64,
+}
+
+impl Ctx<'_> {
+    /// Scores every candidate against `model` (in parallel, in order).
+    fn score_all(&self, model: &Model, aspect: f64, cands: &[Cand]) -> Vec<Score> {
+        let sim = &self.params.similarity;
+        // One reference per comparison grid, built before the parallel loop.
+        let mut refs: HashMap<(usize, usize), Reference> = HashMap::new();
+        let ext = 1.0 + self.params.extend_frac;
+        let grids: Vec<(usize, usize)> = cands
+            .iter()
+            .map(|c| grid_size(model.size, (c.m * ext, c.m * aspect)))
+            .collect();
+        for g in &grids {
+            refs.entry(*g)
+                .or_insert_with(|| Reference::new(&resample_patch(&model.patch, g.0, g.1), sim));
+        }
+        cands
+            .par_iter()
+            .zip(grids.par_iter())
+            .map(|(c, g)| {
+                let block = Block {
+                    anchor: c.anchor,
+                    m: c.m * ext,
+                    n: c.m * aspect,
+                    theta: c.theta,
+                };
+                compare(&refs[g], self.frame, &block, sim)
+            })
+            .collect()
+    }
+
+    /// The best-scoring candidate with enough cells on the image.
+    fn best(&self, model: &Model, aspect: f64, cands: &[Cand]) -> Option<(Cand, Score)> {
+        let scores = self.score_all(model, aspect, cands);
+        let mut best: Option<(Cand, Score)> = None;
+        for (c, s) in cands.iter().zip(scores) {
+            if s.valid < self.params.min_valid_fraction || !s.d.is_finite() {
+                continue;
+            }
+            if best.is_none_or(|(_, b)| s.d < b.d) {
+                best = Some((*c, s));
+            }
+        }
+        best
+    }
+
+    /// The coarse grid at `anchor`: angles `θ̂ + k·step` for `|k·step| ≤
+    /// half` and `k` a multiple of `coarse_theta_steps`, lengths
+    /// `m_c + i` px within `m_range` for `i` a multiple of `coarse_m_steps`.
+    fn coarse_grid(&self, anchor: DVec2, g: &Grid) -> Vec<Cand> {
+        let (ct, cm) = (
+            self.params.coarse_theta_steps as i64,
+            self.params.coarse_m_steps as i64,
+        );
+        let mut is: Vec<i64> = (g.lo..=g.hi).filter(|i| i.rem_euclid(cm) == 0).collect();
+        if is.is_empty() {
+            is.push(0i64.clamp(g.lo, g.hi.max(g.lo)));
+        }
+        let ks: Vec<i64> = (-g.kt..=g.kt).filter(|k| k.rem_euclid(ct) == 0).collect();
+        g.cands(anchor, &ks, &is)
+    }
+
+    /// Single steps round a coarse winner `c0`.
+    fn fine_grid(&self, c0: &Cand, g: &Grid) -> Vec<Cand> {
+        let (ct, cm) = (
+            self.params.coarse_theta_steps as i64,
+            self.params.coarse_m_steps as i64,
+        );
+        let k0 = ((c0.theta - g.theta_hat) / g.step).round() as i64;
+        let i0 = (c0.m - g.m_centre).round() as i64;
+        let ks: Vec<i64> = ((k0 - ct + 1).max(-g.kt)..=(k0 + ct - 1).min(g.kt)).collect();
+        let is: Vec<i64> = ((i0 - cm + 1).max(g.lo)..=(i0 + cm - 1).min(g.hi)).collect();
+        g.cands(c0.anchor, &ks, &is)
+    }
+
+    /// Coarse-to-fine search of angle and length at a fixed anchor.
+    fn search_anchored(
+        &self,
+        model: &Model,
+        aspect: f64,
+        anchor: DVec2,
+        g: &Grid,
+    ) -> Option<(Cand, Score)> {
+        let (c0, s0) = self.best(model, aspect, &self.coarse_grid(anchor, g))?;
+        if self.params.coarse_theta_steps == 1 && self.params.coarse_m_steps == 1 {
+            return Some((c0, s0));
+        }
+        match self.best(model, aspect, &self.fine_grid(&c0, g)) {
+            Some((c1, s1)) if s1.d < s0.d => Some((c1, s1)),
+            _ => Some((c0, s0)),
+        }
+    }
+}
+
+/// The search ranges of one block in one frame.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    theta_hat: f64,
+    /// Angle step, radians.
+    step: f64,
+    /// Angle steps each side.
+    kt: i64,
+    m_centre: f64,
+    /// Length offsets from `m_centre`, px: `lo..=hi`.
+    lo: i64,
+    hi: i64,
+}
+
+impl Grid {
+    fn new(
+        params: &TrackParams,
+        theta_hat: f64,
+        half_deg: f64,
+        m_centre: f64,
+        range: (f64, f64),
+    ) -> Grid {
+        let lo = (range.0 - m_centre).ceil() as i64;
+        let hi = ((range.1 - m_centre).floor() as i64).max(lo);
+        Grid {
+            theta_hat,
+            step: params.theta_step_deg.to_radians(),
+            kt: (half_deg / params.theta_step_deg).floor() as i64,
+            m_centre,
+            lo,
+            hi,
+        }
+    }
+
+    fn cands(&self, anchor: DVec2, ks: &[i64], is: &[i64]) -> Vec<Cand> {
+        ks.iter()
+            .flat_map(|&k| {
+                is.iter().map(move |&i| Cand {
+                    anchor,
+                    theta: self.theta_hat + k as f64 * self.step,
+                    m: self.m_centre + i as f64,
+                })
+            })
+            .collect()
+    }
+}
+
+/// `D_ref`: the median of the reliable history, floored; `None` without
+/// history.
+fn d_ref(history: &VecDeque<f64>, floor: f64) -> Option<f64> {
+    if history.is_empty() {
+        return None;
+    }
+    let mut v: Vec<f64> = history.iter().copied().collect();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    let med = if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    };
+    Some(med.max(floor))
+}
+
+/// A block's width floor: half its nominal length for the seed's body size
+/// times its aspect, so a bone foreshortened on the seed frame still gets a
+/// block as wide as the limb [O].
+fn seed_width(bone: &Bone, m: f64, body_px: f64) -> f64 {
+    (bone.aspect * m.max(0.5 * bone.height_fraction * body_px)).max(3.0)
+}
+
+impl State {
+    fn new(seed: &Seed, frame: &Frame, params: &TrackParams) -> State {
+        let p = &seed.joints;
+        // The subject's height in px from the trunk (neck to root is 0.29
+        // of the height, spec 02 §1.3).
+        let body_px = (p[NECK] - p[ROOT]).length() / 0.29;
+        let bones = BONES
+            .iter()
+            .map(|b| {
+                let d = p[b.distal] - p[b.anchor];
+                let m = d.length().max(params.min_m_px);
+                let n = seed_width(b, d.length(), body_px);
+                let block = Block {
+                    anchor: p[b.anchor],
+                    m,
+                    n,
+                    theta: d.y.atan2(d.x),
+                };
+                BoneState {
+                    block,
+                    prev_theta: None,
+                    prev_m: None,
+                    model: Model::take(frame, &block, params.extend_frac),
+                    aspect: n / m,
+                    history: VecDeque::new(),
+                }
+            })
+            .collect();
+        State {
+            bones,
+            kalman: HeadKalman::new(p[HEAD], &params.kalman),
+            head_lost: false,
+        }
+    }
+
+    fn seed_records(&self) -> Vec<BlockRecord> {
+        self.bones
+            .iter()
+            .map(|b| BlockRecord {
+                block: b.block,
+                d: 0.0,
+                d_ref: None,
+                low: false,
+                lost: false,
+                fixed: true,
+            })
+            .collect()
+    }
+
+    /// Records a found block: reliability test, then (when reliable) the
+    /// history and the colour model.
+    fn accept(
+        &mut self,
+        b: usize,
+        block: Block,
+        d: f64,
+        fixed: bool,
+        frame: &Frame,
+        params: &TrackParams,
+    ) -> BlockRecord {
+        let st = &mut self.bones[b];
+        let r = d_ref(&st.history, params.d_ref_floor);
+        let low = !fixed && r.is_some_and(|r| d > params.kappa * r);
+        st.prev_theta = Some(st.block.theta);
+        st.prev_m = Some(st.block.m);
+        st.block = block;
+        if fixed {
+            // A user's block is right by definition: take its colours as
+            // the model outright (spec 02 §3.1).
+            st.model = Model::take(frame, &block, params.extend_frac);
+        } else if !low {
+            st.history.push_back(d);
+            while st.history.len() > params.ref_window {
+                st.history.pop_front();
+            }
+            st.model
+                .blend(frame, &block, params.lambda, params.extend_frac);
+        }
+        BlockRecord {
+            block,
+            d,
+            d_ref: r,
+            low,
+            lost: false,
+            fixed,
+        }
+    }
+
+    fn lost(&self, b: usize) -> BlockRecord {
+        BlockRecord {
+            block: self.bones[b].block,
+            d: f64::INFINITY,
+            d_ref: None,
+            low: false,
+            lost: true,
+            fixed: false,
+        }
+    }
+
+    /// Tracks one frame; `fixes` are the user's joints on it.
+    fn step(
+        &mut self,
+        frame: &Frame,
+        fixes: &HashMap<usize, DVec2>,
+        params: &TrackParams,
+    ) -> (Vec<Option<DVec2>>, Vec<BlockRecord>) {
+        let ctx = Ctx { params, frame };
+        let mut joints: Vec<Option<DVec2>> = vec![None; 16];
+        let mut records = Vec::with_capacity(BONES.len());
+        records.push(self.step_head(&ctx, fixes, &mut joints));
+        for (b, bone) in BONES.iter().enumerate().skip(1) {
+            let fix = fixes.get(&bone.distal).copied();
+            let Some(anchor) = joints[bone.anchor] else {
+                joints[bone.distal] = fix;
+                records.push(self.lost(b));
+                continue;
+            };
+            let st = &self.bones[b];
+            if let Some(f) = fix {
+                let block = fixed_block(anchor, f, st.aspect, params);
+                let d = ctx.score(&st.model, &block).d;
+                joints[bone.distal] = Some(f);
+                records.push(self.accept(b, block, d, true, frame, params));
+                continue;
+            }
+            let theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
+            let half = match bone.kind {
+                BoneKind::Limb => params.limb_dtheta_deg,
+                _ => params.torso_dtheta_deg,
+            };
+            let m1 = st.block.m;
+            let range = (
+                (m1 * (1.0 - params.dm_frac)).max(params.min_m_px),
+                (m1 * (1.0 + params.dm_frac)).max(params.min_m_px),
+            );
+            let grid = Grid::new(params, theta_hat, half, m1, range);
+            match ctx.search_anchored(&st.model, st.aspect, anchor, &grid) {
+                Some((c, s)) => {
+                    let block = c.block(st.aspect);
+                    joints[bone.distal] = Some(block.distal());
+                    records.push(self.accept(b, block, s.d, false, frame, params));
+                }
+                None => records.push(self.lost(b)),
+            }
+        }
+        (joints, records)
+    }
+
+    /// The head block: the ring search round the Kalman prediction, the
+    /// height prediction (2-13, 2-14), the Kalman update (spec 02 §3.3,
+    /// §3.5); a corrected `Head` resets the filter's position.
+    fn step_head(
+        &mut self,
+        ctx: &Ctx,
+        fixes: &HashMap<usize, DVec2>,
+        joints: &mut [Option<DVec2>],
+    ) -> BlockRecord {
+        let params = ctx.params;
+        let head_fix = fixes.get(&HEAD).copied();
+        let neck_fix = fixes.get(&NECK).copied();
+        let predicted = self.kalman.predict();
+        if let Some(h) = head_fix {
+            self.kalman.reset_position(h, &params.kalman);
+            self.head_lost = false;
+        }
+        if self.head_lost {
+            // Lost stays lost until a correction of the head: a search
+            // round a stale prediction would lock onto anything.
+            joints[NECK] = neck_fix;
+            return self.lost(0);
+        }
+        let st = &self.bones[0];
+        let h_hat = predict_head_height(st.block.m, st.prev_m, params.head_max_change);
+        let dm = params.head_dm_min_px.max(params.head_dm_frac * h_hat);
+        let range = (
+            (h_hat - dm).max(params.min_m_px),
+            (h_hat + dm).max(params.min_m_px),
+        );
+        let grid = Grid::new(params, st.block.theta, params.head_dtheta_deg, h_hat, range);
+        let found: Option<(Block, f64, bool)> = match (head_fix, neck_fix) {
+            (Some(h), Some(n)) => {
+                let block = fixed_block(h, n, st.aspect, params);
+                Some((block, ctx.score(&st.model, &block).d, true))
+            }
+            (Some(h), None) => ctx
+                .search_anchored(&st.model, st.aspect, h, &grid)
+                .map(|(c, s)| (c.block(st.aspect), s.d, true)),
+            (None, _) => ctx
+                .search_head(&st.model, st.aspect, predicted, &grid, &self.kalman)
+                .map(|(c, s)| {
+                    let block = match neck_fix {
+                        Some(n) => fixed_block(c.anchor, n, st.aspect, params),
+                        None => c.block(st.aspect),
+                    };
+                    (block, s.d, neck_fix.is_some())
+                }),
+        };
+        let Some((block, d, fixed)) = found else {
+            self.head_lost = head_fix.is_none();
+            joints[HEAD] = head_fix;
+            joints[NECK] = neck_fix;
+            return self.lost(0);
+        };
+        if head_fix.is_none() {
+            self.kalman.update(block.anchor);
+        }
+        joints[HEAD] = Some(block.anchor);
+        joints[NECK] = Some(neck_fix.unwrap_or(block.distal()));
+        self.accept(0, block, d, fixed, ctx.frame, params)
+    }
+}
+
+impl Ctx<'_> {
+    /// One block against a model.
+    fn score(&self, model: &Model, block: &Block) -> Score {
+        let sim = &self.params.similarity;
+        let block = &extended(block, self.params.extend_frac);
+        let g = grid_size(model.size, (block.m, block.n));
+        let r = Reference::new(&resample_patch(&model.patch, g.0, g.1), sim);
+        compare(&r, self.frame, block, sim)
+    }
+
+    /// The head's search (spec 02 §3.5): anchors ring by ring round the
+    /// prediction, each with the coarse angle × length grid (a whole ring
+    /// scored at once, in parallel); then angle and length refined at the
+    /// best anchor, and the anchor at ±½ px [O].
+    fn search_head(
+        &self,
+        model: &Model,
+        aspect: f64,
+        predicted: DVec2,
+        grid: &Grid,
+        kalman: &HeadKalman,
+    ) -> Option<(Cand, Score)> {
+        let p = self.params;
+        let r_max = kalman
+            .search_radius(p.head_radius_px[0], p.head_radius_px[1])
+            .round() as i32;
+        let found = ring_search(r_max, |offsets| {
+            let per: Vec<Vec<Cand>> = offsets
+                .iter()
+                .map(|&(dx, dy)| {
+                    self.coarse_grid(predicted + DVec2::new(dx as f64, dy as f64), grid)
+                })
+                .collect();
+            let flat: Vec<Cand> = per.iter().flatten().copied().collect();
+            let scores = self.score_all(model, aspect, &flat);
+            let mut out = Vec::with_capacity(offsets.len());
+            let mut at = 0;
+            for cands in &per {
+                let mut best: (f64, Option<(Cand, Score)>) = (f64::NEG_INFINITY, None);
+                for (c, s) in cands.iter().zip(&scores[at..at + cands.len()]) {
+                    if s.valid >= p.min_valid_fraction && s.d.is_finite() && -s.d > best.0 {
+                        best = (-s.d, Some((*c, *s)));
+                    }
+                }
+                at += cands.len();
+                out.push(best);
+            }
+            out
+        })?;
+        let (c0, s0) = found.value?;
+        let (mut c, mut s) = (c0, s0);
+        if let Some((c1, s1)) = self.best(model, aspect, &self.fine_grid(&c0, grid)) {
+            if s1.d < s.d {
+                (c, s) = (c1, s1);
+            }
+        }
+        let mut subpixel = Vec::with_capacity(8);
+        for dy in [-0.5, 0.0, 0.5] {
+            for dx in [-0.5, 0.0, 0.5] {
+                if dx != 0.0 || dy != 0.0 {
+                    subpixel.push(Cand {
+                        anchor: c.anchor + DVec2::new(dx, dy),
+                        ..c
+                    });
+                }
+            }
+        }
+        if let Some((c2, s2)) = self.best(model, aspect, &subpixel) {
+            if s2.d < s.d {
+                (c, s) = (c2, s2);
+            }
+        }
+        Some((c, s))
+    }
+}
+
+impl Cand {
+    fn block(&self, aspect: f64) -> Block {
+        Block {
+            anchor: self.anchor,
+            m: self.m,
+            n: self.m * aspect,
+            theta: self.theta,
+        }
+    }
+}
+
+/// `block` grown by `ext · m` past its distal end: the part of the next
+/// segment (or the hand, the foot, the chest below the neck) that a block
+/// covers so that its length is pinned by where the colours change, not
+/// only by its texture [O]. Without it, a block on a plain limb matches as
+/// well when shorter, and its length drifts.
+fn extended(block: &Block, ext: f64) -> Block {
+    Block {
+        m: block.m * (1.0 + ext),
+        ..*block
+    }
+}
+
+/// The block from `anchor` to a user's `distal` pixel.
+fn fixed_block(anchor: DVec2, distal: DVec2, aspect: f64, params: &TrackParams) -> Block {
+    let mut block = Block::between(anchor, distal, 0.0);
+    block.m = block.m.max(params.min_m_px);
+    block.n = block.m * aspect;
+    block
+}
+
+/// Tracks frames given by `source`, which calls its callback with each
+/// frame index in the order it is given and the decoded frame.
+fn run<S>(
+    count: usize,
+    size: [u32; 2],
+    source: S,
+    seed: &Seed,
+    fixes: &[Fix],
+    params: &TrackParams,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<Tracked>
+where
+    S: FnOnce(&[usize], &mut dyn FnMut(usize, &Frame) -> Result<()>) -> Result<()>,
+{
+    params.validate()?;
+    seed.check(count, size)?;
+    let mut by_frame: HashMap<usize, HashMap<usize, DVec2>> = HashMap::new();
+    for f in fixes {
+        if f.frame >= count {
+            return Err(TrackError::Frame {
+                frame: f.frame,
+                message: format!("correction past the last frame ({count} frames)"),
+            });
+        }
+        by_frame.entry(f.frame).or_default().insert(f.joint, f.px);
+    }
+    // Forward from the seed frame, then backward from the frame before it.
+    let order: Vec<usize> = (seed.frame..count).chain((0..seed.frame).rev()).collect();
+    let mut joints: Vec<Vec<Option<DVec2>>> = vec![Vec::new(); count];
+    let mut records: Vec<Vec<BlockRecord>> = vec![Vec::new(); count];
+    let mut seeded: Option<State> = None;
+    let mut state: Option<State> = None;
+    let mut done = 0usize;
+    let empty = HashMap::new();
+    source(&order, &mut |k, frame| {
+        if (frame.width, frame.height) != (size[0], size[1]) {
+            return Err(TrackError::Frame {
+                frame: k,
+                message: format!(
+                    "frame is {}x{}, the others {}x{}",
+                    frame.width, frame.height, size[0], size[1]
+                ),
+            });
+        }
+        if k == seed.frame {
+            let s = State::new(seed, frame, params);
+            joints[k] = seed.joints.iter().map(|p| Some(*p)).collect();
+            records[k] = s.seed_records();
+            seeded = Some(s.clone());
+            state = Some(s);
+        } else {
+            if k + 1 == seed.frame {
+                // The backward pass starts again from the seed.
+                state = seeded.clone();
+            }
+            let Some(st) = state.as_mut() else {
+                return Err(TrackError::invalid("frames came out of order"));
+            };
+            let (j, r) = st.step(frame, by_frame.get(&k).unwrap_or(&empty), params);
+            joints[k] = j;
+            records[k] = r;
+        }
+        done += 1;
+        if let Some(p) = progress {
+            p(done);
+        }
+        Ok(())
+    })?;
+    Ok(finish(joints, records, size, params))
+}
+
+/// Tracks frames in memory.
+///
+/// # Errors
+/// [`TrackError`] for a bad seed, bad fixes, bad parameters or frames of
+/// different sizes.
+pub fn track_frames(
+    frames: &[Frame],
+    seed: &Seed,
+    fixes: &[Fix],
+    params: &TrackParams,
+) -> Result<Tracked> {
+    let first = frames
+        .first()
+        .ok_or_else(|| TrackError::invalid("no frames to track"))?;
+    let size = [first.width, first.height];
+    run(
+        frames.len(),
+        size,
+        |order, each| {
+            for &k in order {
+                each(k, &frames[k])?;
+            }
+            Ok(())
+        },
+        seed,
+        fixes,
+        params,
+        None,
+    )
+}
+
+/// Tracks the frame files `paths` (in this order), decoding ahead in
+/// parallel while the tracker runs ([`crate::for_each_frame`]); the sizes
+/// are checked from the headers first, so a mixed folder fails at once.
+/// `progress` is called with the number of frames done.
+///
+/// # Errors
+/// As [`track_frames`], and [`TrackError::Image`] naming a file that
+/// cannot be read or decoded.
+pub fn track_files(
+    paths: &[std::path::PathBuf],
+    seed: &Seed,
+    fixes: &[Fix],
+    params: &TrackParams,
+    progress: Option<&(dyn Fn(usize) + Sync)>,
+) -> Result<Tracked> {
+    let size = crate::frames::check_frame_sizes(paths)?;
+    run(
+        paths.len(),
+        size,
+        |order, each| crate::frames::for_each_frame(paths, order, |k, f| each(k, &f)),
+        seed,
+        fixes,
+        params,
+        progress,
+    )
+}
