@@ -26,7 +26,8 @@ use std::process::ExitCode;
     vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
     vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10\n  \
-    vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/")]
+    vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/\n  \
+    vbhas recon frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o walk.points3d.json")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -54,6 +55,7 @@ enum Command {
     Camera(cmd::camera::Args),
     Render(cmd::render::Args),
     Overlay(cmd::overlay::Args),
+    Recon(cmd::recon::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -72,6 +74,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Camera(args) => cmd::camera::run(args),
         Command::Render(args) => cmd::render::run(args),
         Command::Overlay(args) => cmd::overlay::run(args),
+        Command::Recon(args) => cmd::recon::run(args),
     }
 }
 

@@ -12,6 +12,7 @@ pub mod info;
 pub mod interp;
 pub mod keyframe;
 pub mod overlay;
+pub mod recon;
 pub mod render;
 pub mod segment;
 

@@ -1,0 +1,246 @@
+//! `vbhas recon`: 3D joint positions from a monocular 2D track (book
+//! §2.1.3; spec 02 §3.10–3.11), by the book's solver or the sequence solver.
+
+use crate::cmd::usage;
+use crate::io::{has_extension, read_file, read_file_or_stdin, Output};
+use crate::msg;
+use anyhow::Context;
+use std::path::{Path, PathBuf};
+use vbhas_motion::camera::{Camera, CameraDocument, Distortion, Intrinsics, Pose};
+use vbhas_motion::{
+    read_asf, read_bvh, retarget_vbhas16, vbhas16_skeleton, BvhReadOptions, Motion, Skeleton,
+    Track2d, Unit,
+};
+use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
+
+/// Lifts a 2D joint track to 3D joint positions.
+///
+/// The track's 16 vbhas16 joints are lifted through the camera: the key
+/// triangle (shoulders, chest) by its pose in frame 0, every other joint on
+/// its viewing ray at its bone's length from a known neighbour. `--solver
+/// book` resolves each joint's two roots frame by frame as the book does
+/// (anatomy and brightness in frame 0, then continuity); `sequence`
+/// (default) chooses them for the whole clip by dynamic programming and
+/// refines all frames together. Positions are in the camera document's
+/// world; with only --focal, in the default world of spec 02 §1.2 (x right,
+/// y up, z towards the camera, origin at the camera). Joints lost in the
+/// track get confidence 0.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas recon walk.track2d.json --camera cam.json --skeleton walk.bvh -o walk.points3d.json\n  \
+    vbhas recon walk.track2d.json --focal 686 --solver book --frames frames/ -o j.points3d.json --log log.json\n  \
+    vbhas track frames/ --labels first.json | vbhas recon - --camera cam.json -o walk.points3d.json")]
+pub struct Args {
+    /// A track2d document; `-` reads stdin.
+    #[arg(value_name = "TRACK2D")]
+    pub input: PathBuf,
+    /// A camera document: K, lens, and the world the output is written in.
+    #[arg(long, value_name = "CAMERA.json", conflicts_with = "focal")]
+    pub camera: Option<PathBuf>,
+    /// Focal length in pixels (principal point at the image centre).
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// Which camera of the track (by name), when it has several.
+    #[arg(long, value_name = "NAME")]
+    pub view: Option<String>,
+    /// A motion file (BVH, or ASF) whose skeleton maps onto vbhas16: its
+    /// bone lengths are the subject's.
+    #[arg(long, value_name = "FILE")]
+    pub skeleton: Option<PathBuf>,
+    /// The skeleton file's length unit, overriding inference.
+    #[arg(long, value_name = "UNIT", requires = "skeleton")]
+    pub unit: Option<Unit>,
+    /// Subject height in metres for the default vbhas16 skeleton.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 1.75,
+        conflicts_with = "skeleton"
+    )]
+    pub height: f64,
+    /// book (the book's frame-by-frame rule) or sequence (ours).
+    #[arg(long, value_name = "SOLVER", default_value = "sequence", value_parser = parse_solver)]
+    pub solver: Solver,
+    /// The video frames (folder), for the book's brightness cue in frame 0.
+    #[arg(long, value_name = "DIR")]
+    pub frames: Option<PathBuf>,
+    /// Parameters as JSON (fields of --print-params; missing ones default).
+    #[arg(long, value_name = "FILE.json")]
+    pub params: Option<PathBuf>,
+    /// Print the default parameters as JSON and exit.
+    #[arg(long)]
+    pub print_params: bool,
+    /// Output: a points3d document (.json); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Also write the points3d document here.
+    #[arg(long, value_name = "PATH")]
+    pub points: Option<PathBuf>,
+    /// Write the decision log (recon_log JSON) here.
+    #[arg(long, value_name = "PATH")]
+    pub log: Option<PathBuf>,
+}
+
+fn parse_solver(s: &str) -> Result<Solver, String> {
+    match s {
+        "book" => Ok(Solver::Book),
+        "sequence" => Ok(Solver::Sequence),
+        _ => Err(format!("expected book or sequence, found '{s}'")),
+    }
+}
+
+/// The subject's model: `--skeleton` retargeted onto vbhas16, or the
+/// default skeleton of `--height`.
+fn body_model(args: &Args) -> anyhow::Result<BodyModel> {
+    let skeleton: Skeleton = match &args.skeleton {
+        None => vbhas16_skeleton(args.height, Unit::M)?,
+        Some(path) => {
+            let source = if has_extension(path, "asf") {
+                read_asf(path)?
+                    .skeleton(args.unit)
+                    .map_err(|e| e.in_file(path))?
+            } else {
+                read_bvh(path, BvhReadOptions { unit: args.unit })?.skeleton
+            };
+            let rest = Motion::zeros(source, 1.0 / 30.0, 1);
+            retarget_vbhas16(&rest, None)
+                .map_err(|e| e.in_file(path))
+                .with_context(|| format!("{}: --skeleton", path.display()))?
+                .skeleton
+        }
+    };
+    Ok(BodyModel::from_skeleton(&skeleton)?)
+}
+
+/// The camera: a document, or `--focal` / the 50° fallback with the
+/// default world (spec 02 §1.2: `(Xw, Yw, Zw) = (Xc, −Yc, −Zc)`).
+fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
+    if let Some(path) = &args.camera {
+        let doc = CameraDocument::from_json(&read_file(path)?).map_err(|e| e.in_file(path))?;
+        return Ok(View {
+            camera: doc.camera().map_err(|e| e.in_file(path))?,
+            image_size: doc.image_size,
+        });
+    }
+    let size = track_size.ok_or_else(|| {
+        anyhow::anyhow!("the track has no image_size, which --focal and the fallback need for the principal point; give --camera")
+    })?;
+    let f = match args.focal {
+        Some(f) if f.is_finite() && f > 0.0 => f,
+        Some(f) => {
+            return Err(usage(format!(
+                "--focal must be a positive number of pixels, found {f}"
+            )))
+        }
+        None => {
+            let f = 0.5 * size[0] as f64 / 25f64.to_radians().tan();
+            msg::warn(format_args!(
+                "no --camera or --focal: assuming a 50° horizontal field of view (f = {f:.1} px)"
+            ));
+            f
+        }
+    };
+    let flip = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
+    Ok(View {
+        camera: Camera {
+            intrinsics: Intrinsics {
+                fx: f,
+                fy: f,
+                cx: 0.5 * (size[0] as f64 - 1.0),
+                cy: 0.5 * (size[1] as f64 - 1.0),
+                skew: 0.0,
+            },
+            distortion: Distortion::NONE,
+            pose: Pose::from_rotation(&flip, nalgebra::Vector3::zeros()),
+        },
+        image_size: Some(size),
+    })
+}
+
+/// The first tracked frame's image, for the brightness cue.
+fn first_image(
+    dir: &Path,
+    track: &Track2d,
+    size: Option<[u32; 2]>,
+) -> anyhow::Result<image::RgbImage> {
+    let paths = vbhas_render::frame_paths(dir)?;
+    let path = paths.get(track.first_frame).ok_or_else(|| {
+        anyhow::anyhow!(
+            "{}: {} frames, but the track starts at frame {}",
+            dir.display(),
+            paths.len(),
+            track.first_frame
+        )
+    })?;
+    let img = vbhas_render::read_frame(path)?;
+    if let Some([w, h]) = size {
+        if img.dimensions() != (w, h) {
+            return Err(anyhow::anyhow!(
+                "{}: the frame is {}x{} px, the track's {w}x{h}",
+                path.display(),
+                img.width(),
+                img.height()
+            ));
+        }
+    }
+    Ok(img)
+}
+
+/// Runs `vbhas recon`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.print_params {
+        let mut text = serde_json::to_string_pretty(&ReconParams::default())?;
+        text.push('\n');
+        return Output::Stdout.write(text.as_bytes());
+    }
+    let params: ReconParams = match &args.params {
+        None => ReconParams::default(),
+        Some(path) => serde_json::from_slice(&read_file(path)?)
+            .with_context(|| format!("{}: not recon parameters", path.display()))?,
+    };
+    if let Some(out) = &args.output {
+        if has_extension(out, "bvh") {
+            return Err(usage(
+                "BVH output is not available yet: write a points3d (.json) with -o or --points",
+            ));
+        }
+    }
+    let name = args.input.display().to_string();
+    let bytes = read_file_or_stdin(&args.input, "track2d")?;
+    let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
+    let track_size = match &args.view {
+        Some(v) => track.camera(v).and_then(|c| c.image_size),
+        None => track.cameras.first().and_then(|c| c.image_size),
+    };
+    let model = body_model(&args)?;
+    let view = view(&args, track_size)?;
+    let obs = observations(&track, args.view.as_deref(), &view).with_context(|| name.clone())?;
+    let image = match &args.frames {
+        Some(dir) => Some(first_image(dir, &track, track_size.or(view.image_size))?),
+        None => None,
+    };
+    let rec = reconstruct(args.solver, &obs, &view, &model, image.as_ref(), &params)
+        .with_context(|| name.clone())?;
+    msg::info(format_args!(
+        "recon: {} frames, reprojection {:.2} px rms, {} decisions logged",
+        rec.camera_points.len(),
+        rec.log.reprojection_rms_px,
+        rec.log.decisions.len()
+    ));
+    let points = rec.to_points3d(&view, track.fps).to_json()?;
+    let log = match &args.log {
+        Some(_) => Some(vbhas_recon::log_json(&rec.log)?),
+        None => None,
+    };
+    // Everything is computed before anything is written.
+    if let (Some(path), Some(text)) = (&args.log, &log) {
+        Output::from_arg(Some(path)).write(text.as_bytes())?;
+    }
+    if let Some(path) = &args.points {
+        Output::from_arg(Some(path)).write(points.as_bytes())?;
+    }
+    if args.output.is_some() || args.points.is_none() {
+        Output::from_arg(args.output.as_deref()).write(points.as_bytes())?;
+    }
+    Ok(())
+}

@@ -1,0 +1,158 @@
+//! From a `track2d` and a camera to what the solvers use: per frame and
+//! joint a viewing ray in the camera frame (lens undone), a weight, and the
+//! pixel (for the brightness cue).
+
+use crate::{ReconError, Result};
+use glam::{DMat3, DVec3};
+use vbhas_motion::camera::Camera;
+use vbhas_motion::{JointState, Track2d, VBHAS16_JOINTS};
+
+/// How much an observation is trusted relative to a seen one, by state
+/// `[O]`: occluded and interpolated joints were guessed by the tracker.
+const GUESSED_WEIGHT: f64 = 0.5;
+
+/// The camera the reconstruction looks through: intrinsics, lens, and the
+/// world frame the output is written in.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct View {
+    /// The camera (its pose maps the output world to the camera frame).
+    pub camera: Camera,
+    /// Image `[width, height]`, when known.
+    pub image_size: Option<[u32; 2]>,
+}
+
+impl View {
+    /// World→camera rotation as glam.
+    pub fn cam_from_world(&self) -> (DMat3, DVec3) {
+        let r = self.camera.pose.rotation();
+        let t = self.camera.pose.t;
+        (
+            DMat3::from_cols_slice(r.as_slice()),
+            DVec3::new(t.x, t.y, t.z),
+        )
+    }
+
+    /// A camera frame point in the world.
+    pub fn world_from_cam(&self, p: DVec3) -> DVec3 {
+        let (r, t) = self.cam_from_world();
+        r.transpose() * (p - t)
+    }
+}
+
+/// The track as rays: `rays[k][j]` is `(x, y, 1)` of joint `j`'s ideal
+/// normalised image point in frame `k` (so `P = Z·ray`), `None` where lost.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observations {
+    /// Source index of the first frame.
+    pub first_frame: usize,
+    /// Frames per second.
+    pub fps: f64,
+    /// Rays per frame, vbhas16 order.
+    pub rays: Vec<[Option<DVec3>; 16]>,
+    /// Pixels per frame (as tracked), vbhas16 order.
+    pub pixels: Vec<[Option<[f64; 2]>; 16]>,
+    /// Trust in each observation, `[0, 1]`: the track's reliability,
+    /// halved for occluded or interpolated joints, 0 when lost.
+    pub weight: Vec<[f64; 16]>,
+    /// Focal length in pixels (`fx`), to express ray errors in pixels.
+    pub focal_px: f64,
+}
+
+impl Observations {
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.rays.len()
+    }
+
+    /// Whether there are no frames.
+    pub fn is_empty(&self) -> bool {
+        self.rays.is_empty()
+    }
+}
+
+/// Reads camera `camera` (by name; the only one when `None`) of `track`.
+///
+/// # Errors
+/// [`ReconError::Invalid`] for an empty track, a missing vbhas16 joint (all
+/// named), an unknown camera, or an image size that differs from the
+/// camera's; [`ReconError::Frame`] for a pixel the lens cannot undo.
+pub fn observations(track: &Track2d, camera: Option<&str>, view: &View) -> Result<Observations> {
+    track.validate()?;
+    let cam = match camera {
+        Some(name) => track
+            .camera(name)
+            .ok_or_else(|| ReconError::invalid(format!("the track has no camera '{name}'")))?,
+        None if track.cameras.len() == 1 => &track.cameras[0],
+        None => {
+            return Err(ReconError::invalid(format!(
+                "the track has {} cameras; name one",
+                track.cameras.len()
+            )))
+        }
+    };
+    if cam.frames.is_empty() {
+        return Err(ReconError::invalid("the track has no frames"));
+    }
+    let index: Vec<Option<usize>> = VBHAS16_JOINTS
+        .iter()
+        .map(|n| track.joint_index(n))
+        .collect();
+    let missing: Vec<&str> = VBHAS16_JOINTS
+        .iter()
+        .zip(&index)
+        .filter(|(_, i)| i.is_none())
+        .map(|(n, _)| *n)
+        .collect();
+    if !missing.is_empty() {
+        return Err(ReconError::invalid(format!(
+            "the track lacks the vbhas16 joints {}",
+            missing.join(", ")
+        )));
+    }
+    if let (Some(a), Some(b)) = (cam.image_size, view.image_size) {
+        if a != b {
+            return Err(ReconError::invalid(format!(
+                "the track's frames are {}x{} px but the camera's images are {}x{} px",
+                a[0], a[1], b[0], b[1]
+            )));
+        }
+    }
+    let k = &view.camera.intrinsics;
+    let lens = &view.camera.distortion;
+    let mut out = Observations {
+        first_frame: track.first_frame,
+        fps: track.fps,
+        rays: Vec::with_capacity(cam.frames.len()),
+        pixels: Vec::with_capacity(cam.frames.len()),
+        weight: Vec::with_capacity(cam.frames.len()),
+        focal_px: k.fx,
+    };
+    for (f, frame) in cam.frames.iter().enumerate() {
+        let mut rays = [None; 16];
+        let mut pixels = [None; 16];
+        let mut weight = [0.0; 16];
+        for (jn, i) in index.iter().enumerate() {
+            let i = i.unwrap_or(0);
+            let Some(px) = frame.px[i] else { continue };
+            let [xd, yd] = k.to_normalised(px[0], px[1]);
+            let [x, y] = lens.undistort(xd, yd).map_err(|e| {
+                ReconError::frame(
+                    track.first_frame + f,
+                    format!("{} pixel {px:?}: {e}", VBHAS16_JOINTS[jn]),
+                )
+            })?;
+            rays[jn] = Some(DVec3::new(x, y, 1.0));
+            pixels[jn] = Some(px);
+            weight[jn] = frame.reliability[i]
+                * match frame.state[i] {
+                    JointState::Ok => 1.0,
+                    JointState::Occluded | JointState::Interpolated => GUESSED_WEIGHT,
+                    JointState::Lost => 0.0,
+                };
+        }
+        out.rays.push(rays);
+        out.pixels.push(pixels);
+        out.weight.push(weight);
+    }
+    Ok(out)
+}

@@ -1,0 +1,486 @@
+//! The sequence solver `[O]`, beyond the book: root choices for the whole
+//! clip by dynamic programming, then one refinement of every frame.
+//!
+//! The book keeps, frame by frame, the root nearest the previous frame
+//! (§2.1.3.3). Where a bone crosses the plane perpendicular to its viewing
+//! ray the two roots meet, both continuations are smooth, and that rule
+//! picks the wrong one about half the time; noise makes it worse. Here:
+//! 1. **Key triangle**: every P3P pose of every frame is a candidate; a
+//!    Viterbi pass over pairs of consecutive candidates picks the sequence
+//!    of least second differences (acceleration) of the three key joints.
+//! 2. **Other joints**, in the book's order, given their neighbour's chosen
+//!    path: the two ray–sphere roots of every frame are the candidates, a
+//!    root that breaks an anatomy rule pays a penalty, and the same
+//!    second-order Viterbi pass picks the path.
+//! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
+//!    positions of all frames at once: reprojection error (σ = `sigma_px`),
+//!    every rigid distance of the vbhas16 body (`sigma_bone_m`) and
+//!    acceleration (`accel_mps2`). Its normal equations are block banded in
+//!    time ([`crate::banded`]). This averages the 2D noise over frames,
+//!    which no frame-by-frame rule can.
+
+use crate::anatomy::violates;
+use crate::banded::solve_banded;
+use crate::key_depths::key_depths;
+use crate::model::{BodyModel, KEY_JOINTS, RIGID_PAIRS, SOLVE_ORDER};
+use crate::observe::{Observations, View};
+use crate::ray_sphere::{ray_sphere, Roots};
+use crate::solve::{
+    key_candidates, link, reprojection_rms_px, Choice, Cue, Decision, KeyFrame, ReconLog,
+    ReconParams, Reconstruction, Solver, ZERO_BONE_M,
+};
+use crate::{ReconError, Result};
+use glam::DVec3;
+use nalgebra::DMatrix;
+
+/// Picks one candidate per frame minimising `Σ unary + Σ |Δ²x|²/σ²` over
+/// the points of each candidate (`cands[t][c]` is a list of points, the
+/// same length for all). Viterbi on states (candidate at t−1, at t).
+fn viterbi(cands: &[Vec<Vec<DVec3>>], unary: &[Vec<f64>], sigma: f64) -> Vec<usize> {
+    let n = cands.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    if n == 1 {
+        return vec![argmin(&unary[0])];
+    }
+    let w = 1.0 / (sigma * sigma);
+    // value[(a, b)] for the pair (t−1 = a, t = b), with back pointers.
+    let m0 = cands[0].len();
+    let m1 = cands[1].len();
+    let mut value: Vec<f64> = (0..m0 * m1)
+        .map(|s| unary[0][s / m1] + unary[1][s % m1])
+        .collect();
+    let mut back: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in 2..n {
+        let (ma, mb, mc) = (cands[t - 2].len(), cands[t - 1].len(), cands[t].len());
+        let mut next = vec![f64::INFINITY; mb * mc];
+        let mut ptr = vec![0usize; mb * mc];
+        for b in 0..mb {
+            for c in 0..mc {
+                for a in 0..ma {
+                    let mut acc = 0.0;
+                    for ((pa, pb), pc) in cands[t - 2][a]
+                        .iter()
+                        .zip(&cands[t - 1][b])
+                        .zip(&cands[t][c])
+                    {
+                        acc += (*pc - 2.0 * *pb + *pa).length_squared();
+                    }
+                    let v = value[a * mb + b] + w * acc + unary[t][c];
+                    if v < next[b * mc + c] {
+                        next[b * mc + c] = v;
+                        ptr[b * mc + c] = a;
+                    }
+                }
+            }
+        }
+        value = next;
+        back[t] = ptr;
+    }
+    let mc = cands[n - 1].len();
+    let best = argmin(&value);
+    let mut path = vec![0usize; n];
+    path[n - 1] = best % mc;
+    path[n - 2] = best / mc;
+    for t in (2..n).rev() {
+        let mc = cands[t].len();
+        path[t - 2] = back[t][path[t - 1] * mc + path[t]];
+    }
+    path
+}
+
+fn argmin(v: &[f64]) -> usize {
+    v.iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(0, |(i, _)| i)
+}
+
+/// The ray of joint `jn` in frame `k`, or the nearest frame's where it is
+/// lost (a hold of the 2D; the refinement gives it no weight).
+fn ray_or_nearest(obs: &Observations, k: usize, jn: usize) -> Option<DVec3> {
+    if let Some(r) = obs.rays[k][jn] {
+        return Some(r);
+    }
+    (1..obs.len()).find_map(|d| {
+        let before = k
+            .checked_sub(d)
+            .and_then(|i| obs.rays.get(i))
+            .and_then(|r| r[jn]);
+        before.or_else(|| obs.rays.get(k + d).and_then(|r| r[jn]))
+    })
+}
+
+/// The sequence solver (module doc).
+///
+/// # Errors
+/// [`ReconError::KeyTriangle`] or [`ReconError::Frame`] when no frame has a
+/// key-triangle pose; [`ReconError::Invalid`] for an empty track.
+pub fn reconstruct_sequence(
+    obs: &Observations,
+    view: &View,
+    model: &BodyModel,
+    params: &ReconParams,
+) -> Result<Reconstruction> {
+    let n = obs.len();
+    if n == 0 {
+        return Err(ReconError::invalid("the track has no frames"));
+    }
+    let dt = 1.0 / obs.fps;
+    let sigma_acc = params.accel_mps2 * dt * dt;
+    let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
+
+    // 1. Key triangle candidates of every frame; a frame with none (a lost
+    //    key joint, noise leaving no pose) follows its predecessor's by the
+    //    key-distance LM (eq. 2-24).
+    let mut key: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
+    let mut first_err = None;
+    for k in 0..n {
+        match key_candidates(obs, k, view, model) {
+            Ok(c) if !c.is_empty() => key.push(c.into_iter().map(|p| p.to_vec()).collect()),
+            Ok(_) => key.push(Vec::new()),
+            Err(e) => {
+                first_err.get_or_insert(e);
+                key.push(Vec::new());
+            }
+        }
+    }
+    let Some(start) = key.iter().position(|c| !c.is_empty()) else {
+        return Err(
+            first_err.unwrap_or_else(|| ReconError::invalid("no frame has a key-triangle pose"))
+        );
+    };
+    let d = model.key_sides();
+    let follow = |from: &[DVec3], k: usize| -> Vec<DVec3> {
+        match KEY_JOINTS.map(|jk| obs.rays[k][jk]) {
+            [Some(a), Some(b), Some(c)] => key_depths(
+                &[a, b, c],
+                &d,
+                [from[0].z, from[1].z, from[2].z],
+                params.key_tol_m,
+                params.key_iterations,
+            )
+            .points
+            .to_vec(),
+            _ => from.to_vec(),
+        }
+    };
+    for k in (0..start).rev() {
+        key[k] = key[k + 1].iter().map(|c| follow(c, k)).collect();
+    }
+    for k in start + 1..n {
+        if key[k].is_empty() {
+            key[k] = key[k - 1].iter().map(|c| follow(c, k)).collect();
+        }
+    }
+    // Ties go to the book's order (upright facing first), by a whisker.
+    let unary: Vec<Vec<f64>> = key
+        .iter()
+        .map(|c| (0..c.len()).map(|i| 1e-6 * i as f64).collect())
+        .collect();
+    let key_path = viterbi(&key, &unary, sigma_acc);
+    let mut pts = vec![[DVec3::ZERO; 16]; n];
+    let mut key_frames = Vec::with_capacity(n);
+    for k in 0..n {
+        for (i, &jk) in KEY_JOINTS.iter().enumerate() {
+            pts[k][jk] = key[k][key_path[k]][i];
+        }
+        key_frames.push(KeyFrame {
+            frame: obs.first_frame + k,
+            candidates: key[k].len(),
+            chosen: key_path[k],
+            residual_m: 0.0,
+        });
+    }
+
+    // 2. Every other joint, its two roots per frame, by Viterbi.
+    let mut decisions = Vec::new();
+    let mut roots_of = vec![Roots::Tangent(DVec3::ZERO); n];
+    for &(child, known) in &SOLVE_ORDER {
+        let len = link(model, child, known);
+        if len < ZERO_BONE_M {
+            for p in &mut pts {
+                p[child] = p[known];
+            }
+            continue;
+        }
+        let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
+        let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
+        for k in 0..n {
+            let base = pts[k][known];
+            let roots = match ray_or_nearest(obs, k, child) {
+                Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
+                // Never seen: straight away from the camera.
+                None => Roots::Tangent(base + base.normalize_or_zero() * len),
+            };
+            roots_of[k] = roots;
+            let c = roots.candidates();
+            unary.push(
+                c.iter()
+                    .map(|&x| {
+                        if violates(child, x, &pts[k]) {
+                            penalty
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect(),
+            );
+            cands.push(c.iter().map(|&x| vec![x]).collect());
+        }
+        let path = viterbi(&cands, &unary, sigma_acc);
+        for k in 0..n {
+            pts[k][child] = cands[k][path[k]][0];
+            let lost = obs.rays[k][child].is_none();
+            let roots = roots_of[k].count();
+            if roots != 1 || lost {
+                decisions.push(Decision {
+                    frame: obs.first_frame + k,
+                    joint: child,
+                    roots,
+                    chosen: match (lost, roots) {
+                        (true, _) => Choice::Carried,
+                        (_, 2) if path[k] == 0 => Choice::Near,
+                        (_, 2) => Choice::Far,
+                        _ => Choice::Tangent,
+                    },
+                    cue: if lost {
+                        Cue::Lost
+                    } else if roots == 2 {
+                        Cue::Smoothness
+                    } else {
+                        Cue::Single
+                    },
+                    len_adjust_m: None,
+                    needs_user: false,
+                });
+            }
+        }
+    }
+
+    // 3. Refinement of the whole sequence.
+    refine(obs, model, params, sigma_acc, &mut pts);
+
+    let confidence = obs.weight.clone();
+    let rms = reprojection_rms_px(obs, &pts);
+    Ok(Reconstruction {
+        camera_points: pts,
+        confidence,
+        log: ReconLog {
+            solver: Solver::Sequence,
+            key_frames,
+            decisions,
+            bone_m: model.bone,
+            reprojection_rms_px: rms,
+        },
+    })
+}
+
+/// Residual weights of the refinement.
+struct Weights {
+    /// Per frame and joint: `√w·f/σ_px` (0 where lost).
+    reproj: Vec<[f64; 16]>,
+    bone: f64,
+    acc: f64,
+}
+
+/// The refinement's cost `½Σr²`.
+fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]]) -> f64 {
+    let mut c = 0.0;
+    for (k, p) in pts.iter().enumerate() {
+        for jn in 0..16 {
+            if let Some(r) = obs.rays[k][jn] {
+                let x = p[jn];
+                if x.z <= 1e-9 {
+                    return f64::INFINITY;
+                }
+                let s = w.reproj[k][jn];
+                c += s * s * ((x.x / x.z - r.x).powi(2) + (x.y / x.z - r.y).powi(2));
+            }
+        }
+        for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+            let dl = model.rigid[q];
+            let v = p[a] - p[b];
+            c += w.bone
+                * w.bone
+                * if dl < ZERO_BONE_M {
+                    v.length_squared()
+                } else {
+                    (v.length() - dl).powi(2)
+                };
+        }
+        if k >= 1 && k + 1 < pts.len() {
+            for jn in 0..16 {
+                c += w.acc
+                    * w.acc
+                    * (pts[k + 1][jn] - 2.0 * p[jn] + pts[k - 1][jn]).length_squared();
+            }
+        }
+    }
+    0.5 * c
+}
+
+/// Adds `s·a·bᵀ` for 3-vectors into the 3×3 block (ra, rb) of `m`.
+fn add_outer(m: &mut DMatrix<f64>, ra: usize, rb: usize, a: DVec3, b: DVec3, s: f64) {
+    for i in 0..3 {
+        for jx in 0..3 {
+            m[(ra + i, rb + jx)] += s * a[i] * b[jx];
+        }
+    }
+}
+
+/// Gauss–Newton with Levenberg damping on every position of every frame
+/// (module doc, step 3).
+fn refine(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    pts: &mut [[DVec3; 16]],
+) {
+    let n = pts.len();
+    let w = Weights {
+        reproj: obs
+            .weight
+            .iter()
+            .map(|ws| ws.map(|x| x.sqrt() * obs.focal_px / params.sigma_px))
+            .collect(),
+        bone: 1.0 / params.sigma_bone_m,
+        acc: if n >= 3 { 1.0 / sigma_acc } else { 0.0 },
+    };
+    let m = 48;
+    let wa2 = w.acc * w.acc;
+    // The acceleration part of JᵀJ: scalars per frame pair.
+    let mut acc_diag = vec![0.0; n];
+    let mut o1 = vec![0.0; n.saturating_sub(1)];
+    let mut o2 = vec![0.0; n.saturating_sub(2)];
+    for k in 1..n.saturating_sub(1) {
+        acc_diag[k - 1] += wa2;
+        acc_diag[k] += 4.0 * wa2;
+        acc_diag[k + 1] += wa2;
+        o1[k - 1] -= 2.0 * wa2;
+        o1[k] -= 2.0 * wa2;
+        o2[k - 1] += wa2;
+    }
+    let mut current = cost(obs, model, &w, pts);
+    let mut lambda = 1e-4;
+    for _ in 0..params.refine_iterations {
+        let mut diag: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+        let mut g = vec![0.0; n * m];
+        for k in 0..n {
+            let p = &pts[k];
+            let mut h = DMatrix::<f64>::zeros(m, m);
+            let gk = &mut g[k * m..(k + 1) * m];
+            for jn in 0..16 {
+                let Some(r) = obs.rays[k][jn] else { continue };
+                let x = p[jn];
+                let s2 = w.reproj[k][jn].powi(2);
+                let iz = 1.0 / x.z;
+                let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
+                let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
+                let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
+                add_outer(&mut h, 3 * jn, 3 * jn, ju, ju, s2);
+                add_outer(&mut h, 3 * jn, 3 * jn, jv, jv, s2);
+                for i in 0..3 {
+                    gk[3 * jn + i] += s2 * (ju[i] * ru + jv[i] * rv);
+                }
+            }
+            let b2 = w.bone * w.bone;
+            for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+                let dl = model.rigid[q];
+                let v = p[a] - p[b];
+                if dl < ZERO_BONE_M {
+                    for i in 0..3 {
+                        let (ia, ib) = (3 * a + i, 3 * b + i);
+                        h[(ia, ia)] += b2;
+                        h[(ib, ib)] += b2;
+                        h[(ia, ib)] -= b2;
+                        h[(ib, ia)] -= b2;
+                        gk[ia] += b2 * v[i];
+                        gk[ib] -= b2 * v[i];
+                    }
+                    continue;
+                }
+                let len = v.length().max(1e-12);
+                let u = v / len;
+                let res = len - dl;
+                add_outer(&mut h, 3 * a, 3 * a, u, u, b2);
+                add_outer(&mut h, 3 * b, 3 * b, u, u, b2);
+                add_outer(&mut h, 3 * a, 3 * b, u, u, -b2);
+                add_outer(&mut h, 3 * b, 3 * a, u, u, -b2);
+                for i in 0..3 {
+                    gk[3 * a + i] += b2 * u[i] * res;
+                    gk[3 * b + i] -= b2 * u[i] * res;
+                }
+            }
+            if n >= 3 {
+                for jn in 0..16 {
+                    // Gradient of ½Σ|Δ²x|²·wa²: Dᵀ(D·x) per coordinate.
+                    let mut gsum = DVec3::ZERO;
+                    for (c, coef) in [
+                        (k as isize - 1, 1.0),
+                        (k as isize, -2.0),
+                        (k as isize + 1, 1.0),
+                    ] {
+                        if c >= 1 && (c as usize) + 1 < n {
+                            let c = c as usize;
+                            gsum += coef * (pts[c + 1][jn] - 2.0 * pts[c][jn] + pts[c - 1][jn]);
+                        }
+                    }
+                    for i in 0..3 {
+                        gk[3 * jn + i] += wa2 * gsum[i];
+                    }
+                }
+            }
+            for i in 0..m {
+                h[(i, i)] += acc_diag[k];
+            }
+            diag.push(h);
+        }
+        let mut accepted = false;
+        for _ in 0..6 {
+            let damped: Vec<DMatrix<f64>> = diag
+                .iter()
+                .map(|h| {
+                    let mut d = h.clone();
+                    for i in 0..m {
+                        d[(i, i)] += lambda * h[(i, i)].max(1e-9);
+                    }
+                    d
+                })
+                .collect();
+            let mut step: Vec<f64> = g.iter().map(|v| -v).collect();
+            if solve_banded(&damped, &o1, &o2, &mut step).is_none() {
+                lambda *= 10.0;
+                continue;
+            }
+            let trial: Vec<[DVec3; 16]> = pts
+                .iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    std::array::from_fn(|jn| {
+                        let o = k * m + 3 * jn;
+                        p[jn] + DVec3::new(step[o], step[o + 1], step[o + 2])
+                    })
+                })
+                .collect();
+            let c = cost(obs, model, &w, &trial);
+            if c < current {
+                pts.copy_from_slice(&trial);
+                let gain = (current - c) / current.max(1e-300);
+                current = c;
+                lambda = (lambda * 0.3).max(1e-9);
+                accepted = true;
+                if gain < 1e-10 {
+                    return;
+                }
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !accepted {
+            return;
+        }
+    }
+}

@@ -1,0 +1,589 @@
+//! Parameters, results and the decision log shared by both solvers, the
+//! first frame's key triangle (book §2.1.3.1), and the book's solver
+//! (§2.1.3.2–2.1.3.3; spec 02 §3.10, §3.11).
+
+use crate::anatomy::{lightness, violates};
+use crate::key_depths::key_depths;
+use crate::model::{BodyModel, KEY_JOINTS, SOLVE_ORDER};
+use crate::observe::{Observations, View};
+use crate::ray_sphere::{ray_sphere, Roots};
+use crate::{ReconError, Result};
+use glam::{DMat3, DVec3};
+use image::RgbImage;
+use serde::{Deserialize, Serialize, Serializer};
+use vbhas_calib::{key_triangle_pose, KeyTriangle, PoseParams};
+use vbhas_motion::{Points3d, Points3dFrame, VBHAS16_JOINTS, VBHAS16_PARENTS};
+
+/// Which solver lifts the frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Solver {
+    /// The book's: frame by frame, the root nearest the previous frame.
+    Book,
+    /// Ours: root choices for the whole clip by dynamic programming, then
+    /// a joint refinement of the sequence.
+    Sequence,
+}
+
+/// What the book's continuity rule compares a candidate with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Continuity {
+    /// The joint's position in the previous frame `[B]`.
+    Previous,
+    /// The constant-velocity prediction `2P^n − P^(n−1)` `[O]`.
+    Predicted,
+}
+
+/// Reconstruction parameters; defaults from spec 02 §7.4 `[O]` unless
+/// tagged. Field docs give units.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ReconParams {
+    /// Roots closer than this share of the bone are one (tangent) `[O]`: 1e-3.
+    pub tangent_tol: f64,
+    /// A ray missing its sphere by at most this share of the bone adjusts
+    /// the bone (frame 0) or takes the tangent point (later) `[O]`: 0.10.
+    pub length_adjust_tol: f64,
+    /// Key-depth LM stops when every distance is this close, metres `[O]`: 1e-7.
+    pub key_tol_m: f64,
+    /// Key-depth LM iterations `[O]`: 100.
+    pub key_iterations: usize,
+    /// Brightness window, pixels a side `[O]`: 7.
+    pub brightness_window_px: u32,
+    /// The book solver's continuity reference `[B: previous]`.
+    pub continuity: Continuity,
+    /// Sequence solver: 2D noise assumed, pixels `[O]`: 2.
+    pub sigma_px: f64,
+    /// Sequence solver: spread of the rigid distances, metres `[O]`: 0.005.
+    pub sigma_bone_m: f64,
+    /// Sequence solver: typical joint acceleration, m/s² `[O]`: 30.
+    pub accel_mps2: f64,
+    /// Sequence solver: Gauss–Newton iterations of the refinement `[O]`: 8.
+    pub refine_iterations: usize,
+    /// Sequence solver: penalty of a root that breaks an anatomy rule, as
+    /// an acceleration of this many m/s² in one frame `[O]`: 30.
+    pub anatomy_penalty_mps2: f64,
+}
+
+impl Default for ReconParams {
+    fn default() -> Self {
+        ReconParams {
+            tangent_tol: 1e-3,
+            length_adjust_tol: 0.10,
+            key_tol_m: 1e-7,
+            key_iterations: 100,
+            brightness_window_px: 7,
+            continuity: Continuity::Previous,
+            sigma_px: 2.0,
+            sigma_bone_m: 0.005,
+            accel_mps2: 30.0,
+            refine_iterations: 8,
+            anatomy_penalty_mps2: 30.0,
+        }
+    }
+}
+
+/// Which root a joint took.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Choice {
+    /// `Z−`, nearer the camera.
+    Near,
+    /// `Z+`.
+    Far,
+    /// The one root of a tangent ray, or the ray's point nearest the
+    /// sphere when it misses.
+    Tangent,
+    /// No observation: carried from the previous frame (or the rest pose).
+    Carried,
+}
+
+/// What decided a choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Cue {
+    /// Only one candidate existed.
+    Single,
+    /// Exactly one root broke an anatomy rule.
+    Anatomy,
+    /// The HLS brightness of parent and child (frame 0).
+    Brightness,
+    /// Every cue abstained: the near root.
+    Undecided,
+    /// Nearest to the previous frame (or its prediction).
+    Continuity,
+    /// The sequence solver's dynamic programme.
+    Smoothness,
+    /// The joint was lost in this frame.
+    Lost,
+}
+
+fn joint_name<S: Serializer>(j: &usize, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(VBHAS16_JOINTS.get(*j).copied().unwrap_or("?"))
+}
+
+/// One joint's lift in one frame (spec 02 §3.10: case, choice, cue, length
+/// adjustment).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Decision {
+    /// Source frame index.
+    pub frame: usize,
+    /// vbhas16 joint.
+    #[serde(serialize_with = "joint_name")]
+    pub joint: usize,
+    /// Roots of eq. 2-22: 0 (miss), 1 (tangent), 2.
+    pub roots: u8,
+    /// The root taken.
+    pub chosen: Choice,
+    /// What decided.
+    pub cue: Cue,
+    /// The bone's new length when frame 0 adjusted it, metres.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub len_adjust_m: Option<f64>,
+    /// The ray missed the sphere by more than the tolerance: the book asks
+    /// the user to correct this joint.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub needs_user: bool,
+}
+
+/// The key triangle of one frame.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct KeyFrame {
+    /// Source frame index.
+    pub frame: usize,
+    /// Candidate poses of the triangle (P3P solutions, or 1 for the book's
+    /// later frames).
+    pub candidates: usize,
+    /// Which candidate was taken.
+    pub chosen: usize,
+    /// Largest distance residual of eq. 2-24, metres (0 for P3P poses).
+    pub residual_m: f64,
+}
+
+/// Everything a run decided: `decisions` holds only joint-frames with a
+/// real choice or a problem (two roots, a miss, a lost joint), so the log
+/// stays small.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReconLog {
+    /// The solver that ran.
+    pub solver: Solver,
+    /// Key triangle per frame.
+    pub key_frames: Vec<KeyFrame>,
+    /// Joint decisions.
+    pub decisions: Vec<Decision>,
+    /// Bone lengths after frame 0's adjustments, metres, vbhas16 order
+    /// (Root: 0).
+    pub bone_m: [f64; 16],
+    /// RMS reprojection error of the result against the track, pixels.
+    pub reprojection_rms_px: f64,
+}
+
+/// Joint positions per frame with their confidences and the log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reconstruction {
+    /// Camera-frame positions, metres, vbhas16 order.
+    pub camera_points: Vec<[DVec3; 16]>,
+    /// Confidence of each position, `[0, 1]`.
+    pub confidence: Vec<[f64; 16]>,
+    /// The decisions.
+    pub log: ReconLog,
+}
+
+impl Reconstruction {
+    /// The world positions as a `points3d` document (vbhas16 names).
+    pub fn to_points3d(&self, view: &View, fps: f64) -> Points3d {
+        let mut out = Points3d::new(
+            fps,
+            VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+            VBHAS16_PARENTS.to_vec(),
+        );
+        out.frames = self
+            .camera_points
+            .iter()
+            .zip(&self.confidence)
+            .map(|(p, c)| Points3dFrame {
+                positions: p.iter().map(|&x| Some(view.world_from_cam(x))).collect(),
+                confidence: c.to_vec(),
+            })
+            .collect();
+        out
+    }
+
+    /// The world positions, vbhas16 order (the input of a BVH fit).
+    pub fn world_points(&self, view: &View) -> Vec<[DVec3; 16]> {
+        self.camera_points
+            .iter()
+            .map(|p| p.map(|x| view.world_from_cam(x)))
+            .collect()
+    }
+}
+
+/// Bones shorter than this are taken as none: the joint sits on its
+/// neighbour, whatever its pixel says.
+pub(crate) const ZERO_BONE_M: f64 = 1e-6;
+
+/// The length linking `a` and `b` in [`SOLVE_ORDER`] (a bone either way).
+pub(crate) fn link(model: &BodyModel, a: usize, b: usize) -> f64 {
+    if VBHAS16_PARENTS[a] == Some(b) {
+        model.bone[a]
+    } else {
+        model.bone[b]
+    }
+}
+
+/// Every key-triangle pose of frame `k` in the camera frame, the one the
+/// book would take (closest to upright facing, spec 02 §3.9 step 8, with
+/// "upright" taken in the output world so a tilted camera is allowed for)
+/// first.
+pub(crate) fn key_candidates(
+    obs: &Observations,
+    k: usize,
+    view: &View,
+    model: &BodyModel,
+) -> Result<Vec<[DVec3; 3]>> {
+    let frame = obs.first_frame + k;
+    let mut px = [[0.0; 2]; 3];
+    for (i, &jk) in KEY_JOINTS.iter().enumerate() {
+        px[i] = obs.pixels[k][jk].ok_or_else(|| {
+            ReconError::frame(
+                frame,
+                format!(
+                    "key joint {} is lost; the key triangle needs all three",
+                    VBHAS16_JOINTS[jk]
+                ),
+            )
+        })?;
+    }
+    let [lr, cl, cr] = model.key_sides();
+    let tri = KeyTriangle::from_sides(lr, cl, cr)
+        .map_err(|source| ReconError::KeyTriangle { frame, source })?;
+    let pose = key_triangle_pose(
+        &px,
+        &view.camera.intrinsics,
+        &view.camera.distortion,
+        &tri,
+        &PoseParams::default(),
+    )
+    .map_err(|source| ReconError::KeyTriangle { frame, source })?;
+    let (cam_from_world, _) = view.cam_from_world();
+    let up_cam = cam_from_world * DVec3::Y;
+    let mut sols: Vec<(f64, [DVec3; 3])> = pose
+        .solutions
+        .iter()
+        .map(|s| {
+            let pts = tri.points.map(|p| {
+                let c = s.rotation * p + s.t;
+                DVec3::new(c.x, c.y, c.z)
+            });
+            let rot = DMat3::from_cols_slice(s.rotation.as_slice());
+            // Object Y is the trunk's up, object Z its forward; facing the
+            // camera means forward points back along the view ray.
+            let centre = (pts[0] + pts[1] + pts[2]) / 3.0;
+            let toward = -centre.normalize_or_zero();
+            let toward_h = (toward - up_cam * toward.dot(up_cam)).normalize_or_zero();
+            let want_z = if pose.facing { toward_h } else { -toward_h };
+            let score = (rot * DVec3::Y).dot(up_cam) + (rot * DVec3::Z).dot(want_z);
+            (-score, pts)
+        })
+        .collect();
+    sols.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(sols.into_iter().map(|s| s.1).collect())
+}
+
+/// The rest vector from `known` to `child` in the camera frame (a lost
+/// joint's stand-in when no earlier frame has it).
+fn rest_vector(model: &BodyModel, child: usize, known: usize, cam_from_world: DMat3) -> DVec3 {
+    let v = if VBHAS16_PARENTS[child] == Some(known) {
+        model.offsets[child]
+    } else {
+        -model.offsets[known]
+    };
+    cam_from_world * v
+}
+
+/// Lifts every non-key joint of frame `k` given its key joints (spec 02
+/// §3.10 and §3.11), pushing decisions. `prev` holds the frames before.
+#[allow(clippy::too_many_arguments)]
+fn lift_frame(
+    obs: &Observations,
+    k: usize,
+    key: [DVec3; 3],
+    model: &mut BodyModel,
+    prev: &[[DVec3; 16]],
+    image: Option<&RgbImage>,
+    view: &View,
+    params: &ReconParams,
+    log: &mut Vec<Decision>,
+    conf: &mut [f64; 16],
+) -> ([DVec3; 16], f64) {
+    let mut misfit = 0.0;
+    let mut p = [DVec3::ZERO; 16];
+    for (i, &jk) in KEY_JOINTS.iter().enumerate() {
+        p[jk] = key[i];
+        conf[jk] = obs.weight[k][jk];
+    }
+    let frame = obs.first_frame + k;
+    let (cam_from_world, _) = view.cam_from_world();
+    for &(child, known) in &SOLVE_ORDER {
+        let base = p[known];
+        let len = link(model, child, known);
+        let Some(ray) = obs.rays[k][child] else {
+            p[child] = base
+                + match prev.last() {
+                    Some(q) => q[child] - q[known],
+                    None => rest_vector(model, child, known, cam_from_world),
+                };
+            conf[child] = 0.0;
+            log.push(Decision {
+                frame,
+                joint: child,
+                roots: 0,
+                chosen: Choice::Carried,
+                cue: Cue::Lost,
+                len_adjust_m: None,
+                needs_user: false,
+            });
+            continue;
+        };
+        conf[child] = obs.weight[k][child];
+        if len < ZERO_BONE_M {
+            p[child] = base;
+            continue;
+        }
+        let roots = ray_sphere(ray, base, len, params.tangent_tol);
+        let mut decision = Decision {
+            frame,
+            joint: child,
+            roots: roots.count(),
+            chosen: Choice::Tangent,
+            cue: Cue::Single,
+            len_adjust_m: None,
+            needs_user: false,
+        };
+        p[child] = match roots {
+            Roots::Tangent(x) => x,
+            Roots::Miss { point, distance_m } => {
+                misfit += (distance_m - len) / len;
+                if (distance_m - len) / len <= params.length_adjust_tol {
+                    if k == 0 {
+                        // The book adjusts the skeleton: for good, in frame 0.
+                        set_link(model, child, known, distance_m);
+                        decision.len_adjust_m = Some(distance_m);
+                    }
+                } else {
+                    decision.needs_user = true;
+                    conf[child] = 0.0;
+                }
+                // Less sure than an exact root; the length is off.
+                conf[child] *= 0.5;
+                point
+            }
+            Roots::Two { near, far } => {
+                let bad = [violates(child, near, &p), violates(child, far, &p)];
+                let (pick_far, cue) = if bad[0] != bad[1] {
+                    (bad[0], Cue::Anatomy)
+                } else if let Some(q) = prev.last() {
+                    let target = match (params.continuity, prev.len()) {
+                        (Continuity::Predicted, n) if n >= 2 => 2.0 * q[child] - prev[n - 2][child],
+                        _ => q[child],
+                    };
+                    (
+                        far.distance(target) < near.distance(target),
+                        Cue::Continuity,
+                    )
+                } else {
+                    match brightness_says_near(obs, k, child, known, image, params) {
+                        Some(near_is_brighter) => (!near_is_brighter, Cue::Brightness),
+                        None => (false, Cue::Undecided),
+                    }
+                };
+                decision.cue = cue;
+                decision.chosen = if pick_far { Choice::Far } else { Choice::Near };
+                if pick_far {
+                    far
+                } else {
+                    near
+                }
+            }
+        };
+        if decision.roots != 1 {
+            log.push(decision);
+        }
+    }
+    (p, misfit)
+}
+
+/// Spec 02 §3.10 cue 3: nearer regions are brighter, so a child brighter
+/// than its parent takes the near root. `None` without a frame image.
+fn brightness_says_near(
+    obs: &Observations,
+    k: usize,
+    child: usize,
+    known: usize,
+    image: Option<&RgbImage>,
+    params: &ReconParams,
+) -> Option<bool> {
+    let img = image?;
+    let w = params.brightness_window_px;
+    let lc = lightness(img, obs.pixels[k][child]?, w)?;
+    let lp = lightness(img, obs.pixels[k][known]?, w)?;
+    (lc != lp).then_some(lc > lp)
+}
+
+fn set_link(model: &mut BodyModel, a: usize, b: usize, len: f64) {
+    let jn = if VBHAS16_PARENTS[a] == Some(b) { a } else { b };
+    model.offsets[jn] = model.offsets[jn].normalize_or_zero() * len;
+    if let Ok(m) = BodyModel::from_offsets(model.offsets) {
+        *model = m;
+    }
+}
+
+/// RMS distance, in pixels, of every observed joint's projection from its
+/// tracked ray.
+pub(crate) fn reprojection_rms_px(obs: &Observations, pts: &[[DVec3; 16]]) -> f64 {
+    let (mut s, mut n) = (0.0, 0usize);
+    for (rays, p) in obs.rays.iter().zip(pts) {
+        for (r, x) in rays.iter().zip(p) {
+            if let Some(r) = r {
+                if x.z > 0.0 {
+                    s += ((x.x / x.z - r.x).powi(2) + (x.y / x.z - r.y).powi(2))
+                        * obs.focal_px.powi(2);
+                    n += 1;
+                }
+            }
+        }
+    }
+    if n == 0 {
+        0.0
+    } else {
+        (s / n as f64).sqrt()
+    }
+}
+
+/// The book's solver (spec 02 §3.10–3.11): the key triangle of frame 0 by
+/// the key-triangle pose (the pose closest to upright facing), every other
+/// joint by ray–sphere with anatomy, then brightness (`frame0`, the first
+/// frame's image), deciding; later frames' key depths by eq. 2-24 from the
+/// previous frame's, and continuity.
+///
+/// # Errors
+/// [`ReconError::KeyTriangle`] when frame 0's key triangle has no pose;
+/// [`ReconError::Frame`] when a key joint of frame 0 is lost.
+pub fn reconstruct_book(
+    obs: &Observations,
+    view: &View,
+    model: &BodyModel,
+    frame0: Option<&RgbImage>,
+    params: &ReconParams,
+) -> Result<Reconstruction> {
+    if obs.is_empty() {
+        return Err(ReconError::invalid("the track has no frames"));
+    }
+    let mut model = model.clone();
+    let first = key_candidates(obs, 0, view, &model)?;
+    let mut key_frames = vec![KeyFrame {
+        frame: obs.first_frame,
+        candidates: first.len(),
+        chosen: 0,
+        residual_m: 0.0,
+    }];
+    let mut decisions = Vec::new();
+    let mut pts: Vec<[DVec3; 16]> = Vec::with_capacity(obs.len());
+    let mut conf = vec![[0.0; 16]; obs.len()];
+    // Frame 0's triangle [O]: the book has one pose, P3P up to four. Take
+    // the one under which the rest of the body fits its bones best (rays
+    // missing their spheres by least, summed relative to the bone), the
+    // most upright-facing on a tie.
+    let mut best: Option<(f64, usize)> = None;
+    for (c, key) in first.iter().enumerate() {
+        let (mut m, mut log, mut cf) = (model.clone(), Vec::new(), [0.0; 16]);
+        let (_, misfit) = lift_frame(
+            obs,
+            0,
+            *key,
+            &mut m,
+            &[],
+            frame0,
+            view,
+            params,
+            &mut log,
+            &mut cf,
+        );
+        if best.is_none_or(|(b, _)| misfit < b - 1e-9) {
+            best = Some((misfit, c));
+        }
+    }
+    let chosen = best.map_or(0, |b| b.1);
+    key_frames[0].chosen = chosen;
+    let (p0, _) = lift_frame(
+        obs,
+        0,
+        first[chosen],
+        &mut model,
+        &[],
+        frame0,
+        view,
+        params,
+        &mut decisions,
+        &mut conf[0],
+    );
+    pts.push(p0);
+    // Frame-0 model distances (spec 02 §3.11: they do not drift).
+    let d = model.key_sides();
+    for k in 1..obs.len() {
+        let q = &pts[k - 1];
+        let key_prev = KEY_JOINTS.map(|jk| q[jk]);
+        let rays = KEY_JOINTS.map(|jk| obs.rays[k][jk]);
+        let (key, residual) = match rays {
+            [Some(a), Some(b), Some(c)] => {
+                let kd = key_depths(
+                    &[a, b, c],
+                    &d,
+                    key_prev.map(|p| p.z),
+                    params.key_tol_m,
+                    params.key_iterations,
+                );
+                (kd.points, kd.residual_m)
+            }
+            // A lost key joint: the triangle stays where it was.
+            _ => (key_prev, f64::NAN),
+        };
+        key_frames.push(KeyFrame {
+            frame: obs.first_frame + k,
+            candidates: 1,
+            chosen: 0,
+            residual_m: if residual.is_finite() { residual } else { 0.0 },
+        });
+        let (p, _) = lift_frame(
+            obs,
+            k,
+            key,
+            &mut model,
+            &pts,
+            None,
+            view,
+            params,
+            &mut decisions,
+            &mut conf[k],
+        );
+        if !residual.is_finite() {
+            for &jk in &KEY_JOINTS {
+                conf[k][jk] = 0.0;
+            }
+        }
+        pts.push(p);
+    }
+    let rms = reprojection_rms_px(obs, &pts);
+    Ok(Reconstruction {
+        camera_points: pts,
+        confidence: conf,
+        log: ReconLog {
+            solver: Solver::Book,
+            key_frames,
+            decisions,
+            bone_m: model.bone,
+            reprojection_rms_px: rms,
+        },
+    })
+}

@@ -1,0 +1,167 @@
+//! Synthetic views of a real motion with exact truth, for tests, the bench
+//! and the report: the motion retargeted onto vbhas16 (its true skeleton),
+//! a camera at chest height some metres away, the exact 2D of every joint,
+//! and seeded Gaussian pixel noise.
+
+use crate::model::BodyModel;
+use crate::observe::View;
+use crate::{ReconError, Result};
+use glam::DVec3;
+use nalgebra::{Matrix3, Vector3};
+use vbhas_motion::camera::{Camera, Distortion, Intrinsics, Pose};
+use vbhas_motion::{
+    fk_all, retarget_vbhas16, CameraTrack, JointState, Motion, Track2d, Track2dFrame,
+    VBHAS16_JOINTS,
+};
+
+/// A motion seen by a camera, with the truth.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// The true skeleton's model.
+    pub model: BodyModel,
+    /// World positions per frame, vbhas16 order.
+    pub truth: Vec<[DVec3; 16]>,
+    /// The camera.
+    pub view: View,
+    /// The exact track (no noise).
+    pub track: Track2d,
+}
+
+/// A pinhole of horizontal field of view `hfov_deg` over `size`, at `eye`
+/// looking at `target` (world Y up), principal point at the image centre.
+pub fn camera_looking_at(hfov_deg: f64, size: [u32; 2], eye: DVec3, target: DVec3) -> Camera {
+    let f = 0.5 * size[0] as f64 / (0.5 * hfov_deg.to_radians()).tan();
+    let z = (target - eye).normalize();
+    let x = z.cross(DVec3::Y).normalize();
+    let y = z.cross(x);
+    let r = Matrix3::new(x.x, x.y, x.z, y.x, y.y, y.z, z.x, z.y, z.z);
+    let t = -(r * Vector3::new(eye.x, eye.y, eye.z));
+    Camera {
+        intrinsics: Intrinsics {
+            fx: f,
+            fy: f,
+            cx: 0.5 * (size[0] as f64 - 1.0),
+            cy: 0.5 * (size[1] as f64 - 1.0),
+            skew: 0.0,
+        },
+        distortion: Distortion::NONE,
+        pose: Pose::from_rotation(&r, t),
+    }
+}
+
+/// The vbhas16 world positions of `motion` (retargeted, so that the true
+/// skeleton's FK reproduces them exactly) and its model.
+pub fn truth_of(motion: &Motion) -> Result<(BodyModel, Vec<[DVec3; 16]>)> {
+    let v16 = retarget_vbhas16(motion, None)?;
+    let model = BodyModel::from_skeleton(&v16.skeleton)?;
+    let nodes: Vec<usize> = VBHAS16_JOINTS
+        .iter()
+        .map(|n| v16.skeleton.index_of(n).unwrap_or(0))
+        .collect();
+    let n = v16.skeleton.joints.len();
+    let world = fk_all(&v16);
+    let truth = world
+        .chunks_exact(n)
+        .map(|row| std::array::from_fn(|j| row[nodes[j]].position))
+        .collect();
+    Ok((model, truth))
+}
+
+/// `motion` seen from `distance_m` in front of its first frame's root
+/// (along the body's facing, turned by `azimuth_deg` about Y), at chest
+/// height, looking at the root's mean position, 640×480 px, `hfov_deg`.
+pub fn scene(motion: &Motion, distance_m: f64, azimuth_deg: f64, hfov_deg: f64) -> Result<Scene> {
+    let (model, truth) = truth_of(motion)?;
+    if truth.is_empty() {
+        return Err(ReconError::invalid("the motion has no frames"));
+    }
+    let mean = truth.iter().map(|p| p[0]).sum::<DVec3>() / truth.len() as f64;
+    // The body's facing in frame 0: left hip minus right hip, turned.
+    let left = truth[0][1] - truth[0][2];
+    let fwd = DVec3::new(left.z, 0.0, -left.x).normalize_or(DVec3::Z);
+    let fwd = glam::DQuat::from_rotation_y(azimuth_deg.to_radians()) * fwd;
+    let chest = truth[0][3].y;
+    let eye = DVec3::new(mean.x, chest, mean.z) + fwd * distance_m;
+    let target = DVec3::new(mean.x, chest, mean.z);
+    let size = [640, 480];
+    let camera = camera_looking_at(hfov_deg, size, eye, target);
+    let view = View {
+        camera,
+        image_size: Some(size),
+    };
+    let track = project(&truth, &view, 1.0 / motion.frame_time);
+    Ok(Scene {
+        model,
+        truth,
+        view,
+        track,
+    })
+}
+
+/// The exact track of world points through the view (joints behind the
+/// camera are lost).
+pub fn project(points: &[[DVec3; 16]], view: &View, fps: f64) -> Track2d {
+    let frames = points
+        .iter()
+        .map(|p| {
+            let px: Vec<Option<[f64; 2]>> = p
+                .iter()
+                .map(|x| view.camera.project(&Vector3::new(x.x, x.y, x.z)))
+                .collect();
+            Track2dFrame {
+                reliability: px
+                    .iter()
+                    .map(|p| if p.is_some() { 1.0 } else { 0.0 })
+                    .collect(),
+                state: px
+                    .iter()
+                    .map(|p| {
+                        if p.is_some() {
+                            JointState::Ok
+                        } else {
+                            JointState::Lost
+                        }
+                    })
+                    .collect(),
+                px,
+            }
+        })
+        .collect();
+    Track2d {
+        fps,
+        first_frame: 0,
+        joints: VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+        cameras: vec![CameraTrack {
+            name: "cam0".into(),
+            image_size: view.image_size,
+            frames,
+        }],
+    }
+}
+
+/// `track` with independent Gaussian noise of `sigma_px` on every pixel
+/// coordinate (Box–Muller on a seeded SplitMix64).
+pub fn add_noise(track: &Track2d, sigma_px: f64, seed: u64) -> Track2d {
+    let mut state = seed;
+    let mut uniform = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    };
+    let mut out = track.clone();
+    for cam in &mut out.cameras {
+        for f in &mut cam.frames {
+            for p in f.px.iter_mut().flatten() {
+                let (u1, u2) = (uniform(), uniform());
+                let r = (-2.0 * u1.ln()).sqrt() * sigma_px;
+                let a = std::f64::consts::TAU * u2;
+                p[0] += r * a.cos();
+                p[1] += r * a.sin();
+            }
+        }
+    }
+    out
+}
