@@ -53,7 +53,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let sc = scene(&motion, distance, azimuth, 50.0)?;
     let truth = joints(&sc.truth, fps);
-    let params = ReconParams::default();
+    let mut params = ReconParams::default();
+    if let Some(a) = get("--accel") {
+        params.accel_mps2 = a.parse()?;
+    }
+    if let Some(a) = get("--iterations") {
+        params.refine_iterations = a.parse()?;
+    }
     let name = clip
         .file_name()
         .map(|n| n.to_string_lossy().to_string())

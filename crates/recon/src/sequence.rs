@@ -22,7 +22,7 @@
 use crate::anatomy::violates;
 use crate::banded::solve_banded;
 use crate::key_depths::key_depths;
-use crate::model::{BodyModel, KEY_JOINTS, RIGID_PAIRS, SOLVE_ORDER};
+use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::solve::{
@@ -32,6 +32,65 @@ use crate::solve::{
 use crate::{ReconError, Result};
 use glam::DVec3;
 use nalgebra::DMatrix;
+
+/// The joints lifted together, each from a neighbour placed before it
+/// (the book's [`SOLVE_ORDER`], grouped): their roots' combinations are
+/// one candidate set, so that a rule on a child (the knee's hinge) or a
+/// rigid distance (the pelvis) can decide its parent's root.
+const GROUPS: [&[(usize, usize)]; 6] = [
+    &[(j::NECK, j::CHEST), (j::HEAD, j::NECK)],
+    &[(j::L_ELBOW, j::L_SHOULDER), (j::L_WRIST, j::L_ELBOW)],
+    &[(j::R_ELBOW, j::R_SHOULDER), (j::R_WRIST, j::R_ELBOW)],
+    &[
+        (j::ROOT, j::CHEST),
+        (j::L_HIP, j::ROOT),
+        (j::R_HIP, j::ROOT),
+    ],
+    &[(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)],
+    &[(j::R_KNEE, j::R_HIP), (j::R_ANKLE, j::R_KNEE)],
+];
+
+/// Whether `joint` is placed when the `bit`-th member of `group` is: a key
+/// joint, a joint of an earlier group, or an earlier member.
+fn placed(joint: usize, group: &[(usize, usize)], bit: usize) -> bool {
+    if KEY_JOINTS.contains(&joint) {
+        return true;
+    }
+    if let Some(i) = group.iter().position(|&(c, _)| c == joint) {
+        return i < bit;
+    }
+    let gi = GROUPS
+        .iter()
+        .position(|g| std::ptr::eq(*g, group))
+        .unwrap_or(0);
+    GROUPS[..gi]
+        .iter()
+        .any(|g| g.iter().any(|&(c, _)| c == joint))
+}
+
+/// The elbow's hinge `[O]`, a joint limit the book's rules leave out: the
+/// forearm bends forward of the upper arm, so the wrist may not lie more
+/// than 5 cm behind the shoulder–elbow line (body frame of the key
+/// triangle).
+fn hinge_violates(joint: usize, cand: DVec3, p: &[DVec3; 16]) -> bool {
+    let (s, e) = match joint {
+        j::L_WRIST => (p[j::L_SHOULDER], p[j::L_ELBOW]),
+        j::R_WRIST => (p[j::R_SHOULDER], p[j::R_ELBOW]),
+        _ => return false,
+    };
+    let (ls, rs, chest) = (p[j::L_SHOULDER], p[j::R_SHOULDER], p[j::CHEST]);
+    let x = (ls - rs).normalize_or_zero();
+    let up = (ls + rs) * 0.5 - chest;
+    let y = (up - x * up.dot(x)).normalize_or_zero();
+    let z = x.cross(y);
+    let line = e - s;
+    let t = if line.length_squared() > 0.0 {
+        (cand - s).dot(line) / line.length_squared()
+    } else {
+        0.0
+    };
+    z.dot(cand - (s + line * t)) < -0.05
+}
 
 /// Picks one candidate per frame minimising `Σ unary + Σ |Δ²x|²/σ²` over
 /// the points of each candidate (`cands[t][c]` is a list of points, the
@@ -97,6 +156,46 @@ fn argmin(v: &[f64]) -> usize {
         .map_or(0, |(i, _)| i)
 }
 
+/// Savitzky–Golay weights of a 7-frame quadratic fit (Savitzky & Golay
+/// 1964, table I): they keep motion up to constant acceleration exact and
+/// scale white noise by 0.58.
+const SG7: [f64; 7] = [
+    -2.0 / 21.0,
+    3.0 / 21.0,
+    6.0 / 21.0,
+    7.0 / 21.0,
+    6.0 / 21.0,
+    3.0 / 21.0,
+    -2.0 / 21.0,
+];
+
+/// The rays smoothed in time where a joint is seen over the whole window.
+fn smooth(obs: &Observations) -> Observations {
+    let mut out = obs.clone();
+    let n = obs.len();
+    for k in 3..n.saturating_sub(3) {
+        for jn in 0..16 {
+            let mut acc = DVec3::ZERO;
+            let mut px = [0.0; 2];
+            let mut all = true;
+            for (i, w) in SG7.iter().enumerate() {
+                match (obs.rays[k + i - 3][jn], obs.pixels[k + i - 3][jn]) {
+                    (Some(r), Some(p)) => {
+                        acc += r * *w;
+                        px = [px[0] + p[0] * w, px[1] + p[1] * w];
+                    }
+                    _ => all = false,
+                }
+            }
+            if all {
+                out.rays[k][jn] = Some(DVec3::new(acc.x, acc.y, 1.0));
+                out.pixels[k][jn] = Some(px);
+            }
+        }
+    }
+    out
+}
+
 /// The ray of joint `jn` in frame `k`, or the nearest frame's where it is
 /// lost (a hold of the 2D; the refinement gives it no weight).
 fn ray_or_nearest(obs: &Observations, k: usize, jn: usize) -> Option<DVec3> {
@@ -118,18 +217,35 @@ fn ray_or_nearest(obs: &Observations, k: usize, jn: usize) -> Option<DVec3> {
 /// [`ReconError::KeyTriangle`] or [`ReconError::Frame`] when no frame has a
 /// key-triangle pose; [`ReconError::Invalid`] for an empty track.
 pub fn reconstruct_sequence(
-    obs: &Observations,
+    raw: &Observations,
     view: &View,
     model: &BodyModel,
     params: &ReconParams,
 ) -> Result<Reconstruction> {
-    let n = obs.len();
+    let n = raw.len();
     if n == 0 {
         return Err(ReconError::invalid("the track has no frames"));
     }
+    // Root choices are made twice: on the track as given, and smoothed in
+    // time (noise flips choices made on single frames); the refinement
+    // fits the track as given from both, and the lower cost wins.
+    let a = lift(raw, raw, view, model, params)?;
+    let b = lift(&smooth(raw), raw, view, model, params)?;
+    Ok(if b.1 < a.1 { b.0 } else { a.0 })
+}
+
+/// The solver's steps 1–3 with root choices made on `obs`, the refinement
+/// against `raw`; the result and its final cost.
+fn lift(
+    obs: &Observations,
+    raw: &Observations,
+    view: &View,
+    model: &BodyModel,
+    params: &ReconParams,
+) -> Result<(Reconstruction, f64)> {
+    let n = obs.len();
     let dt = 1.0 / obs.fps;
     let sigma_acc = params.accel_mps2 * dt * dt;
-    let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
 
     // 1. Key triangle candidates of every frame; a frame with none (a lost
     //    key joint, noise leaving no pose) follows its predecessor's by the
@@ -194,93 +310,152 @@ pub fn reconstruct_sequence(
         });
     }
 
-    // 2. Every other joint, its two roots per frame, by Viterbi.
+    // 2. The other joints in groups, by Viterbi.
     let mut decisions = Vec::new();
-    let mut roots_of = vec![Roots::Tangent(DVec3::ZERO); n];
-    for &(child, known) in &SOLVE_ORDER {
-        let len = link(model, child, known);
-        if len < ZERO_BONE_M {
-            for p in &mut pts {
-                p[child] = p[known];
-            }
-            continue;
-        }
+    lift_groups(obs, model, params, sigma_acc, &mut pts, &mut decisions);
+
+    // 3. Refinement of the whole sequence.
+    refine(raw, model, params, sigma_acc, [true; 16], &mut pts);
+    // 4. Once more from the refined trunk, whose depth the whole body now
+    //    fixes far better than three key pixels did.
+    decisions.clear();
+    lift_groups(obs, model, params, sigma_acc, &mut pts, &mut decisions);
+    let cost = refine(raw, model, params, sigma_acc, [true; 16], &mut pts);
+
+    let confidence = raw.weight.clone();
+    let rms = reprojection_rms_px(raw, &pts);
+    Ok((
+        Reconstruction {
+            camera_points: pts,
+            confidence,
+            log: ReconLog {
+                solver: Solver::Sequence,
+                key_frames,
+                decisions,
+                bone_m: model.bone,
+                reprojection_rms_px: rms,
+            },
+        },
+        cost,
+    ))
+}
+
+/// Step 2: the joints of [`GROUPS`] from their placed neighbours in `pts`,
+/// every combination of a group's roots a candidate, by Viterbi; decisions
+/// are pushed.
+fn lift_groups(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    pts: &mut [[DVec3; 16]],
+    decisions: &mut Vec<Decision>,
+) {
+    let n = pts.len();
+    let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
+    // 2. The other joints in groups (head, arms, pelvis, legs), every
+    //    combination of their roots a candidate, by Viterbi.
+    for group in GROUPS {
+        let combos = 1usize << group.len();
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
+        let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
         for k in 0..n {
-            let base = pts[k][known];
-            let roots = match ray_or_nearest(obs, k, child) {
-                Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
-                // Never seen: straight away from the camera.
-                None => Roots::Tangent(base + base.normalize_or_zero() * len),
-            };
-            roots_of[k] = roots;
-            let c = roots.candidates();
-            unary.push(
-                c.iter()
-                    .map(|&x| {
-                        if violates(child, x, &pts[k]) {
-                            penalty
-                        } else {
-                            0.0
+            let mut ck = Vec::with_capacity(combos);
+            let mut uk = Vec::with_capacity(combos);
+            let mut nk = Vec::new();
+            for c in 0..combos {
+                let mut p = pts[k];
+                let mut u = 0.0;
+                for (bit, &(child, known)) in group.iter().enumerate() {
+                    let len = link(model, child, known);
+                    let base = p[known];
+                    if len < ZERO_BONE_M {
+                        p[child] = base;
+                        if c == 0 {
+                            nk.push(1);
                         }
-                    })
-                    .collect(),
-            );
-            cands.push(c.iter().map(|&x| vec![x]).collect());
+                        continue;
+                    }
+                    let roots = match ray_or_nearest(obs, k, child) {
+                        Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
+                        // Never seen: straight away from the camera.
+                        None => Roots::Tangent(base + base.normalize_or_zero() * len),
+                    };
+                    if c == 0 {
+                        nk.push(roots.count());
+                    }
+                    let x = roots.candidates()[(c >> bit) & 1];
+                    if let Roots::Miss { distance_m, .. } = roots {
+                        u += ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2);
+                    }
+                    if violates(child, x, &p) || hinge_violates(child, x, &p) {
+                        u += penalty;
+                    }
+                    p[child] = x;
+                    // Rigid distances to joints already placed (the pelvis).
+                    for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+                        let other = if a == child {
+                            b
+                        } else if b == child {
+                            a
+                        } else {
+                            continue;
+                        };
+                        if other == known || !placed(other, group, bit) {
+                            continue;
+                        }
+                        let r =
+                            ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
+                        u += r * r * sigma_acc.powi(2);
+                    }
+                }
+                ck.push(group.iter().map(|&(child, _)| p[child]).collect());
+                uk.push(u / sigma_acc.powi(2));
+            }
+            cands.push(ck);
+            unary.push(uk);
+            counts.push(nk);
         }
         let path = viterbi(&cands, &unary, sigma_acc);
         for k in 0..n {
-            pts[k][child] = cands[k][path[k]][0];
-            let lost = obs.rays[k][child].is_none();
-            let roots = roots_of[k].count();
-            if roots != 1 || lost {
-                decisions.push(Decision {
-                    frame: obs.first_frame + k,
-                    joint: child,
-                    roots,
-                    chosen: match (lost, roots) {
-                        (true, _) => Choice::Carried,
-                        (_, 2) if path[k] == 0 => Choice::Near,
-                        (_, 2) => Choice::Far,
-                        _ => Choice::Tangent,
-                    },
-                    cue: if lost {
-                        Cue::Lost
-                    } else if roots == 2 {
-                        Cue::Smoothness
-                    } else {
-                        Cue::Single
-                    },
-                    len_adjust_m: None,
-                    needs_user: false,
-                });
+            for (bit, &(child, _)) in group.iter().enumerate() {
+                pts[k][child] = cands[k][path[k]][bit];
+                let lost = obs.rays[k][child].is_none();
+                let roots = counts[k][bit];
+                if roots != 1 || lost {
+                    decisions.push(Decision {
+                        frame: obs.first_frame + k,
+                        joint: child,
+                        roots,
+                        chosen: match (lost, roots) {
+                            (true, _) => Choice::Carried,
+                            (_, 2) if (path[k] >> bit) & 1 == 0 => Choice::Near,
+                            (_, 2) => Choice::Far,
+                            _ => Choice::Tangent,
+                        },
+                        cue: if lost {
+                            Cue::Lost
+                        } else if roots == 2 {
+                            Cue::Smoothness
+                        } else {
+                            Cue::Single
+                        },
+                        len_adjust_m: None,
+                        needs_user: false,
+                    });
+                }
             }
         }
     }
-
-    // 3. Refinement of the whole sequence.
-    refine(obs, model, params, sigma_acc, &mut pts);
-
-    let confidence = obs.weight.clone();
-    let rms = reprojection_rms_px(obs, &pts);
-    Ok(Reconstruction {
-        camera_points: pts,
-        confidence,
-        log: ReconLog {
-            solver: Solver::Sequence,
-            key_frames,
-            decisions,
-            bone_m: model.bone,
-            reprojection_rms_px: rms,
-        },
-    })
 }
 
 /// Residual weights of the refinement.
 struct Weights {
     /// Per frame and joint: `√w·f/σ_px` (0 where lost).
     reproj: Vec<[f64; 16]>,
+    /// Joints that move; the others are held (no residual of theirs counts).
+    active: [bool; 16],
     bone: f64,
     acc: f64,
 }
@@ -290,7 +465,7 @@ fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]])
     let mut c = 0.0;
     for (k, p) in pts.iter().enumerate() {
         for jn in 0..16 {
-            if let Some(r) = obs.rays[k][jn] {
+            if let (Some(r), true) = (obs.rays[k][jn], w.active[jn]) {
                 let x = p[jn];
                 if x.z <= 1e-9 {
                     return f64::INFINITY;
@@ -300,6 +475,9 @@ fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]])
             }
         }
         for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+            if !(w.active[a] && w.active[b]) {
+                continue;
+            }
             let dl = model.rigid[q];
             let v = p[a] - p[b];
             c += w.bone
@@ -337,15 +515,25 @@ fn refine(
     model: &BodyModel,
     params: &ReconParams,
     sigma_acc: f64,
+    active: [bool; 16],
     pts: &mut [[DVec3; 16]],
-) {
+) -> f64 {
     let n = pts.len();
     let w = Weights {
         reproj: obs
             .weight
             .iter()
-            .map(|ws| ws.map(|x| x.sqrt() * obs.focal_px / params.sigma_px))
+            .map(|ws| {
+                std::array::from_fn(|jn| {
+                    if active[jn] {
+                        ws[jn].sqrt() * obs.focal_px / params.sigma_px
+                    } else {
+                        0.0
+                    }
+                })
+            })
             .collect(),
+        active,
         bone: 1.0 / params.sigma_bone_m,
         acc: if n >= 3 { 1.0 / sigma_acc } else { 0.0 },
     };
@@ -373,7 +561,9 @@ fn refine(
             let mut h = DMatrix::<f64>::zeros(m, m);
             let gk = &mut g[k * m..(k + 1) * m];
             for jn in 0..16 {
-                let Some(r) = obs.rays[k][jn] else { continue };
+                let (Some(r), true) = (obs.rays[k][jn], active[jn]) else {
+                    continue;
+                };
                 let x = p[jn];
                 let s2 = w.reproj[k][jn].powi(2);
                 let iz = 1.0 / x.z;
@@ -388,6 +578,9 @@ fn refine(
             }
             let b2 = w.bone * w.bone;
             for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+                if !(active[a] && active[b]) {
+                    continue;
+                }
                 let dl = model.rigid[q];
                 let v = p[a] - p[b];
                 if dl < ZERO_BONE_M {
@@ -415,7 +608,7 @@ fn refine(
                 }
             }
             if n >= 3 {
-                for jn in 0..16 {
+                for jn in (0..16).filter(|&jn| active[jn]) {
                     // Gradient of ½Σ|Δ²x|²·wa²: Dᵀ(D·x) per coordinate.
                     let mut gsum = DVec3::ZERO;
                     for (c, coef) in [
@@ -434,7 +627,11 @@ fn refine(
                 }
             }
             for i in 0..m {
-                h[(i, i)] += acc_diag[k];
+                // A held joint's coordinates keep the time couplings (shared
+                // by all coordinates) plus a unit diagonal, and no gradient:
+                // their step solves a definite system with zero right-hand
+                // side, so it is zero.
+                h[(i, i)] += acc_diag[k] + if active[i / 3] { 0.0 } else { 1.0 };
             }
             diag.push(h);
         }
@@ -455,6 +652,13 @@ fn refine(
                 lambda *= 10.0;
                 continue;
             }
+            // The couplings in time are shared by all coordinates; a held
+            // joint's step is zeroed here.
+            for (i, v) in step.iter_mut().enumerate() {
+                if !active[(i % m) / 3] {
+                    *v = 0.0;
+                }
+            }
             let trial: Vec<[DVec3; 16]> = pts
                 .iter()
                 .enumerate()
@@ -473,14 +677,15 @@ fn refine(
                 lambda = (lambda * 0.3).max(1e-9);
                 accepted = true;
                 if gain < 1e-10 {
-                    return;
+                    return current;
                 }
                 break;
             }
             lambda *= 10.0;
         }
         if !accepted {
-            return;
+            return current;
         }
     }
+    current
 }

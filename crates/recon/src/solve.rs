@@ -57,12 +57,13 @@ pub struct ReconParams {
     pub sigma_px: f64,
     /// Sequence solver: spread of the rigid distances, metres `[O]`: 0.005.
     pub sigma_bone_m: f64,
-    /// Sequence solver: typical joint acceleration, m/s² `[O]`: 30.
+    /// Sequence solver: typical joint acceleration, m/s² `[O]`: 100 (lower
+    /// smooths noise more but bends fast motion).
     pub accel_mps2: f64,
-    /// Sequence solver: Gauss–Newton iterations of the refinement `[O]`: 8.
+    /// Sequence solver: Gauss–Newton iterations of each refinement `[O]`: 6.
     pub refine_iterations: usize,
     /// Sequence solver: penalty of a root that breaks an anatomy rule, as
-    /// an acceleration of this many m/s² in one frame `[O]`: 30.
+    /// an acceleration of this many m/s² in one frame `[O]`: 100.
     pub anatomy_penalty_mps2: f64,
 }
 
@@ -77,9 +78,9 @@ impl Default for ReconParams {
             continuity: Continuity::Previous,
             sigma_px: 2.0,
             sigma_bone_m: 0.005,
-            accel_mps2: 30.0,
-            refine_iterations: 8,
-            anatomy_penalty_mps2: 30.0,
+            accel_mps2: 100.0,
+            refine_iterations: 6,
+            anatomy_penalty_mps2: 100.0,
         }
     }
 }
