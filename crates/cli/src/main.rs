@@ -27,7 +27,8 @@ use std::process::ExitCode;
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
     vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10\n  \
     vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/\n  \
-    vbhas track frames/ --labels frames/truth.track2d.json -o walk.track2d.json")]
+    vbhas track frames/ --labels frames/truth.track2d.json -o walk.track2d.json\n  \
+    vbhas recon frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o walk.points3d.json")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -56,6 +57,7 @@ enum Command {
     Render(cmd::render::Args),
     Overlay(cmd::overlay::Args),
     Track(cmd::track::Args),
+    Recon(cmd::recon::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -75,6 +77,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Render(args) => cmd::render::run(args),
         Command::Track(args) => cmd::track::run(args),
         Command::Overlay(args) => cmd::overlay::run(args),
+        Command::Recon(args) => cmd::recon::run(args),
     }
 }
 
