@@ -163,6 +163,8 @@ pub fn fit_vbhas16_report(
 /// channels on the root, three rotation axes on every joint that is not a
 /// leaf.
 fn vbhas16_nodes(skeleton: &Skeleton) -> Result<[usize; 16]> {
+    // Parents first, indices in range: what FK and the checks below index by.
+    skeleton.validate()?;
     let node_of = find_vbhas16(|name| skeleton.index_of(name)).map_err(|missing| {
         MotionError::invalid(format!(
             "not a vbhas16 skeleton: no joint named {} (retarget the skeleton onto vbhas16 first)",

@@ -346,16 +346,20 @@ fn bad_inputs_are_refused_with_their_place() {
 
     // The right names in the wrong tree.
     let mut wrong = s.clone();
-    let (knee, hip) = (
-        wrong.index_of("L_Knee").unwrap(),
-        wrong.index_of("R_Hip").unwrap(),
-    );
-    wrong.joints[knee].parent = Some(hip);
+    let knee = wrong.index_of("L_Knee").unwrap();
+    wrong.joints[knee].parent = wrong.index_of("Root");
     let e = fit_vbhas16(&wrong, &p, 1.0 / 30.0).unwrap_err().to_string();
     assert!(
-        e.contains("'L_Knee' hangs from R_Hip, expected L_Hip"),
+        e.contains("'L_Knee' hangs from Root, expected L_Hip"),
         "{e}"
     );
+    // A child before its parent is no skeleton at all.
+    let mut unordered = s.clone();
+    unordered.joints[knee].parent = unordered.index_of("R_Hip");
+    let e = fit_vbhas16(&unordered, &p, 1.0 / 30.0)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("not an earlier joint"), "{e}");
 
     // A root without position channels cannot carry the root path.
     let mut fixed = s.clone();
