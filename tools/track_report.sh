@@ -49,6 +49,11 @@ for spec in "${CLIPS[@]}"; do
   if [[ $# -gt 0 && " $* " != *" $name "* ]]; then continue; fi
   d="$OUT/$name"
   rm -rf "$d" && mkdir -p "$d"
+  if [[ -n "$extra" ]]; then # AMC + ASF: one BVH for camera and render alike
+    # shellcheck disable=SC2086
+    "$VBHAS" -q convert "$motion" $extra -o "$d/motion.bvh"
+    motion="$d/motion.bvh" extra=""
+  fi
   # shellcheck disable=SC2086
   "$VBHAS" -q camera --fov-deg 50 --size 640x480 --eye "0,1.3,$eye" --look-at 0,1.1,0 \
     --follow root "$motion" $extra -o "$d/cam.json"

@@ -45,6 +45,7 @@ pub fn chain(joint: usize) -> Vec<usize> {
 pub(crate) fn finish(
     mut joints: Vec<Vec<Option<DVec2>>>,
     records: Vec<Vec<BlockRecord>>,
+    user: &[[bool; 16]],
     size: [u32; 2],
     params: &TrackParams,
 ) -> Tracked {
@@ -57,14 +58,19 @@ pub(crate) fn finish(
             OcclusionInterp::Subtree => chain(j),
             OcclusionInterp::Joint => vec![bone_of(j)],
         };
+        // A joint the user placed (labels, corrections) is right whatever
+        // its blocks matched.
         let bad: Vec<bool> = (0..n)
-            .map(|t| bones.iter().any(|&b| records[t][b].low))
+            .map(|t| !user[t][j] && bones.iter().any(|&b| records[t][b].low))
             .collect();
         for t in 0..n {
             reliability[t][j] = bones
                 .iter()
                 .map(|&b| records[t][b].reliability())
                 .fold(1.0, f64::min);
+            if user[t][j] {
+                reliability[t][j] = 1.0;
+            }
             if joints[t][j].is_none() {
                 state[t][j] = JointState::Lost;
                 reliability[t][j] = 0.0;
@@ -200,7 +206,8 @@ mod tests {
                     .collect()
             })
             .collect();
-        let out = finish(joints, records, [64, 48], &TrackParams::default());
+        let user = vec![[false; 16]; n];
+        let out = finish(joints, records, &user, [64, 48], &TrackParams::default());
         let frames = &out.track2d.cameras[0].frames;
         for (t, f) in frames.iter().enumerate().take(6).skip(3) {
             let p = f.px[wrist].unwrap();

@@ -171,6 +171,12 @@ pub struct TrackParams {
     /// How far past its distal joint a block is compared, as a fraction of
     /// its length [O] (0 is the book's block).
     pub extend_frac: f64,
+    /// A trunk or limb block whose best match is low-reliability is
+    /// searched again over `θ̂ ± recover_dtheta_deg` and twice the length
+    /// range [O]; 0 (the default) turns it off: on the rendered CMU clips
+    /// of `tools/track_report.sh` it lowered PCK@10 (the wider fan finds
+    /// the other leg or the background as often as the lost limb).
+    pub recover_dtheta_deg: f64,
 }
 
 impl Default for TrackParams {
@@ -200,6 +206,7 @@ impl Default for TrackParams {
             occlusion_interp: OcclusionInterp::Subtree,
             min_valid_fraction: 0.5,
             extend_frac: 0.25,
+            recover_dtheta_deg: 0.0,
         }
     }
 }
@@ -238,6 +245,7 @@ impl TrackParams {
             ("head_max_change", self.head_max_change),
             ("d_ref_floor", self.d_ref_floor),
             ("extend_frac", self.extend_frac),
+            ("recover_dtheta_deg", self.recover_dtheta_deg),
             ("head_radius_px[0]", self.head_radius_px[0]),
             ("similarity.w1", self.similarity.w1),
             ("similarity.w2", self.similarity.w2),
@@ -896,7 +904,34 @@ impl State {
                 (m1 * (1.0 + params.dm_frac)).max(params.min_m_px),
             );
             let grid = Grid::new(params, theta_hat, half, m1, range);
-            match ctx.search_anchored(&st.model, st.aspect, anchor, &grid) {
+            let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
+            // A bad match may be a limb that moved past the predicted
+            // range ("sudden large limb deformation", §2.1.5): look again
+            // over a wider fan before calling it low [O].
+            let limit = d_ref(&st.history, params.d_ref_floor).map(|r| params.kappa * r);
+            let bad = match (found, limit) {
+                (Some((_, s)), Some(l)) => s.d > l,
+                (None, _) => true,
+                _ => false,
+            };
+            if bad && params.recover_dtheta_deg > half {
+                let wide = Grid::new(
+                    params,
+                    theta_hat,
+                    params.recover_dtheta_deg,
+                    m1,
+                    (
+                        (m1 * (1.0 - 2.0 * params.dm_frac)).max(params.min_m_px),
+                        (m1 * (1.0 + 2.0 * params.dm_frac)).max(params.min_m_px),
+                    ),
+                );
+                if let Some((c, s)) = ctx.search_anchored(&st.model, st.aspect, anchor, &wide) {
+                    if found.is_none_or(|(_, f)| s.d < f.d) {
+                        found = Some((c, s));
+                    }
+                }
+            }
+            match found {
                 Some((c, s)) => {
                     let block = c.block(st.aspect);
                     joints[bone.distal] = Some(block.distal());
@@ -1147,7 +1182,12 @@ where
         }
         Ok(())
     })?;
-    Ok(finish(joints, records, size, params))
+    let mut user = vec![[false; 16]; count];
+    user[seed.frame] = [true; 16];
+    for f in fixes {
+        user[f.frame][f.joint] = true;
+    }
+    Ok(finish(joints, records, &user, size, params))
 }
 
 /// Tracks frames in memory.
