@@ -86,9 +86,34 @@ fn labels(truth: &Track2d) -> Labels {
     }
 }
 
+/// The shared clip, a scratch folder, the truth and jittered labels in it.
+fn setup() -> (&'static Path, tempfile::TempDir, Track2d, PathBuf) {
+    let frames = clip().1.as_path();
+    let dir = scratch();
+    let truth = truth(frames);
+    let l = write(
+        &dir.path().join("first.json"),
+        labels(&truth).to_json().unwrap(),
+    );
+    (frames, dir, truth, l)
+}
+
 fn write(path: &Path, text: String) -> PathBuf {
     std::fs::write(path, text).unwrap();
     path.to_path_buf()
+}
+
+/// `vbhas track FRAMES --labels L -o OUT EXTRA…`, asserted.
+fn track(frames: &Path, labels: &Path, out: &Path, extra: &[&str]) -> assert_cmd::assert::Assert {
+    vbhas()
+        .arg("track")
+        .arg(frames)
+        .arg("--labels")
+        .arg(labels)
+        .arg("-o")
+        .arg(out)
+        .args(extra)
+        .assert()
 }
 
 fn read_track(path: &Path) -> Track2d {
@@ -99,23 +124,9 @@ fn read_track(path: &Path) -> Track2d {
 /// visible joints, no identity swaps, no corrections.
 #[test]
 fn short_clip_meets_the_accuracy_targets() {
-    let (_keep, frames) = clip();
-    let dir = scratch();
-    let truth = truth(frames);
-    let l = write(
-        &dir.path().join("first.json"),
-        labels(&truth).to_json().unwrap(),
-    );
+    let (frames, dir, truth, l) = setup();
     let out = dir.path().join("t.track2d.json");
-    vbhas()
-        .arg("track")
-        .arg(frames)
-        .arg("--labels")
-        .arg(&l)
-        .arg("-o")
-        .arg(&out)
-        .assert()
-        .success();
+    track(frames, &l, &out, &[]).success();
     let result = read_track(&out);
     assert_eq!(result.frame_count(), 30);
     let r = eval_2d(
@@ -136,15 +147,7 @@ fn short_clip_meets_the_accuracy_targets() {
     // A track seeded from the truth document itself (its first frame)
     // gives a valid track of the same length.
     let out2 = dir.path().join("t2.json");
-    vbhas()
-        .arg("track")
-        .arg(frames)
-        .arg("--labels")
-        .arg(frames.join("truth.track2d.json"))
-        .arg("-o")
-        .arg(&out2)
-        .assert()
-        .success();
+    track(frames, &frames.join("truth.track2d.json"), &out2, &[]).success();
     assert_eq!(read_track(&out2).frame_count(), 30);
 }
 
@@ -153,23 +156,9 @@ fn short_clip_meets_the_accuracy_targets() {
 /// doubtful first; frames before the correction are unchanged.
 #[test]
 fn corrections_reanchor_and_the_report_ranks_frames() {
-    let (_keep, frames) = clip();
-    let dir = scratch();
-    let truth = truth(frames);
-    let l = write(
-        &dir.path().join("first.json"),
-        labels(&truth).to_json().unwrap(),
-    );
+    let (frames, dir, truth, l) = setup();
     let plain = dir.path().join("plain.json");
-    vbhas()
-        .arg("track")
-        .arg(frames)
-        .arg("--labels")
-        .arg(&l)
-        .arg("-o")
-        .arg(&plain)
-        .assert()
-        .success();
+    track(frames, &l, &plain, &[]).success();
     let plain = read_track(&plain);
     // Put the left elbow 6 px off its tracked place on frame 12.
     let e = truth.joint_index("L_Elbow").unwrap();
@@ -186,18 +175,20 @@ fn corrections_reanchor_and_the_report_ranks_frames() {
     };
     let f = write(&dir.path().join("fixes.json"), fixes.to_json().unwrap());
     let out = dir.path().join("fixed.json");
-    let assert = vbhas()
-        .arg("track")
-        .arg(frames)
-        .arg("--labels")
-        .arg(&l)
-        .arg("--fix")
-        .arg(&f)
-        .arg("-o")
-        .arg(&out)
-        .args(["--report", "--json", "--threshold", "1.01"])
-        .assert()
-        .success();
+    let assert = track(
+        frames,
+        &l,
+        &out,
+        &[
+            "--fix",
+            f.to_str().unwrap(),
+            "--report",
+            "--json",
+            "--threshold",
+            "1.01",
+        ],
+    )
+    .success();
     let t = read_track(&out);
     let f12 = &t.cameras[0].frames[12];
     assert_eq!(f12.px[e], Some(fixed));
@@ -284,17 +275,7 @@ fn a_subject_leaving_the_image_is_lost_until_corrected() {
     };
     let f = write(&dir.path().join("fixes.json"), fixes.to_json().unwrap());
     let out = dir.path().join("t.json");
-    vbhas()
-        .arg("track")
-        .arg(&moved)
-        .arg("--labels")
-        .arg(&l)
-        .arg("--fix")
-        .arg(&f)
-        .arg("-o")
-        .arg(&out)
-        .assert()
-        .success();
+    track(&moved, &l, &out, &["--fix", f.to_str().unwrap()]).success();
     let t = read_track(&out);
     let frames = &t.cameras[0].frames;
     // By frame 8 the head (x ≈ 70 − 80) is off the image: all lost, and
@@ -351,16 +332,7 @@ fn bad_input_fails_clearly_and_writes_nothing() {
     };
     let out = d.join("out.json");
     let run = |labels: &Path, folder: &Path, extra: &[&str]| {
-        let a = vbhas()
-            .arg("track")
-            .arg(folder)
-            .arg("--labels")
-            .arg(labels)
-            .arg("-o")
-            .arg(&out)
-            .args(extra)
-            .assert()
-            .code(1);
+        let a = track(folder, labels, &out, extra).code(1);
         assert!(!out.exists(), "output written");
         String::from_utf8_lossy(&a.get_output().stderr).to_string()
     };

@@ -9,6 +9,7 @@
 #
 #   cargo build --release -p vbhas-cli && tools/track_report.sh
 #   VBHAS=path/to/vbhas OUT=/tmp/r tools/track_report.sh 131_01   # one clip
+#   TRACK_ARGS="--params p.json" tools/track_report.sh             # other settings
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 VBHAS="${VBHAS:-${CARGO_TARGET_DIR:-$ROOT/target}/release/vbhas}"
@@ -71,8 +72,9 @@ import json, sys
 t = json.load(open(sys.argv[1])); t["first_frame"] = 0; json.dump(t, open(sys.argv[2], "w"))
 PY
   start=$(date +%s.%N)
+  # shellcheck disable=SC2086
   "$VBHAS" -q track "$d/frames" --labels "$d/labels.json" -o "$d/track.track2d.json" \
-    --report --json > "$d/report.json"
+    --report --json ${TRACK_ARGS:-} > "$d/report.json"
   end=$(date +%s.%N)
   n=$(ls "$d/frames"/*.png | wc -l)
   "$VBHAS" eval --truth "$d/truth0.track2d.json" "$d/track.track2d.json" --visible-only --json \
