@@ -9,6 +9,7 @@
 #
 #   cargo build --release -p vbhas-cli && tools/track_report.sh
 #   VBHAS=path/to/vbhas OUT=/tmp/r tools/track_report.sh 131_01   # one clip
+#   TRACK_ARGS="--params p.json" tools/track_report.sh             # other settings
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 VBHAS="${VBHAS:-${CARGO_TARGET_DIR:-$ROOT/target}/release/vbhas}"
@@ -49,6 +50,11 @@ for spec in "${CLIPS[@]}"; do
   if [[ $# -gt 0 && " $* " != *" $name "* ]]; then continue; fi
   d="$OUT/$name"
   rm -rf "$d" && mkdir -p "$d"
+  if [[ -n "$extra" ]]; then # AMC + ASF: one BVH for camera and render alike
+    # shellcheck disable=SC2086
+    "$VBHAS" -q convert "$motion" $extra -o "$d/motion.bvh"
+    motion="$d/motion.bvh" extra=""
+  fi
   # shellcheck disable=SC2086
   "$VBHAS" -q camera --fov-deg 50 --size 640x480 --eye "0,1.3,$eye" --look-at 0,1.1,0 \
     --follow root "$motion" $extra -o "$d/cam.json"
@@ -66,8 +72,9 @@ import json, sys
 t = json.load(open(sys.argv[1])); t["first_frame"] = 0; json.dump(t, open(sys.argv[2], "w"))
 PY
   start=$(date +%s.%N)
+  # shellcheck disable=SC2086
   "$VBHAS" -q track "$d/frames" --labels "$d/labels.json" -o "$d/track.track2d.json" \
-    --report --json > "$d/report.json"
+    --report --json ${TRACK_ARGS:-} > "$d/report.json"
   end=$(date +%s.%N)
   n=$(ls "$d/frames"/*.png | wc -l)
   "$VBHAS" eval --truth "$d/truth0.track2d.json" "$d/track.track2d.json" --visible-only --json \
