@@ -1,1 +1,41 @@
-fn main() {}
+//! Reconstruction speed (issue 7 item 7): frames per second of the book's
+//! solver and the sequence solver on 131_01 (30 fps, 249 frames), exact 2D
+//! and 2 px noise, true skeleton and camera.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use vbhas_motion::{read_bvh, BvhReadOptions};
+use vbhas_recon::synth::{add_noise, scene};
+use vbhas_recon::{observations, reconstruct, ReconParams, Solver};
+
+fn bench(c: &mut Criterion) {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fixtures/cmu-misc/131_01.bvh"
+    );
+    let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
+        .and_then(|m| m.resample(30.0))
+        .expect("fixture");
+    let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
+    let params = ReconParams::default();
+    let mut g = c.benchmark_group("recon_131_01");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(sc.truth.len() as u64));
+    for (label, track) in [
+        ("exact", sc.track.clone()),
+        ("noise2px", add_noise(&sc.track, 2.0, 1)),
+    ] {
+        let obs = observations(&track, None, &sc.view).expect("observations");
+        for solver in [Solver::Book, Solver::Sequence] {
+            let id = BenchmarkId::new(format!("{solver:?}").to_lowercase(), label);
+            g.bench_function(id, |b| {
+                b.iter(|| {
+                    reconstruct(solver, &obs, &sc.view, &sc.model, None, &params).expect("recon")
+                })
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -5,7 +5,7 @@
 //! coordinate only with itself). Block Cholesky along the band, each block
 //! factored by nalgebra.
 
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 
 /// `A·x = b` for `A` = block-diagonal `diag` plus `o1[t]·I` between frames
 /// `t` and `t+1` and `o2[t]·I` between `t` and `t+2` (symmetric). `b` holds
@@ -17,70 +17,82 @@ pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]
     if n == 0 || m == 0 {
         return Some(());
     }
-    // l0[t] = L_tt, inv[t] = L_tt⁻¹, l1[t] = L_{t,t−1}, l2[t] = L_{t,t−2}.
-    let mut l0: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    // With L the block Cholesky factor: inv[t] = L_tt⁻¹, and the transposes
+    // t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ, kept transposed so that every
+    // product is a plain or transposed gemm without copies.
     let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut l1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut l2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let zero = DMatrix::<f64>::zeros(m, m);
+    let mut t1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let mut t2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let eye = DMatrix::<f64>::identity(m, m);
+    let mut x = DMatrix::<f64>::zeros(m, m);
+    // nalgebra's gemm_tr works by dot products; an explicit transpose and
+    // its gemm (matrixmultiply's kernels) is several times faster here.
+    let mut tr = DMatrix::<f64>::zeros(m, m);
     for t in 0..n {
         let mut s = diag[t].clone();
+        // L_{t,t−2}·L_{t−2,t−2}ᵀ = o2·I, so L_{t,t−2}ᵀ = o2·L_{t−2,t−2}⁻¹.
         let a2 = if t >= 2 {
-            // L_{t,t−2}·L_{t−2,t−2}ᵀ = o2·I.
-            inv[t - 2].transpose() * o2[t - 2]
+            &inv[t - 2] * o2[t - 2]
         } else {
-            zero.clone()
+            DMatrix::zeros(0, 0)
         };
+        // L_{t,t−1}ᵀ = L_{t−1,t−1}⁻¹·(o1·I − L_{t−1,t−2}·L_{t,t−2}ᵀ).
         let a1 = if t >= 1 {
-            let mut rhs = DMatrix::<f64>::identity(m, m) * o1[t - 1];
+            x.copy_from(&eye);
+            x *= o1[t - 1];
             if t >= 2 {
-                rhs.gemm(-1.0, &a2, &l1[t - 1].transpose(), 1.0);
+                t1[t - 1].transpose_to(&mut tr);
+                x.gemm(-1.0, &tr, &a2, 1.0);
             }
-            rhs * inv[t - 1].transpose()
+            &inv[t - 1] * &x
         } else {
-            zero.clone()
+            DMatrix::zeros(0, 0)
         };
         if t >= 2 {
-            s.gemm(-1.0, &a2, &a2.transpose(), 1.0);
+            a2.transpose_to(&mut tr);
+            s.gemm(-1.0, &tr, &a2, 1.0);
         }
         if t >= 1 {
-            s.gemm(-1.0, &a1, &a1.transpose(), 1.0);
+            a1.transpose_to(&mut tr);
+            s.gemm(-1.0, &tr, &a1, 1.0);
         }
-        let chol = s.cholesky()?;
-        let l = chol.unpack();
-        let li = l.clone().try_inverse()?;
-        l0.push(l);
+        let l = s.cholesky()?.unpack();
+        let mut li = eye.clone();
+        if !l.solve_lower_triangular_mut(&mut li) {
+            return None;
+        }
         inv.push(li);
-        l1.push(a1);
-        l2.push(a2);
+        t1.push(a1);
+        t2.push(a2);
     }
-    // Forward: L·y = b.
-    let block = |v: &[f64], t: usize| nalgebra::DVector::from_column_slice(&v[t * m..(t + 1) * m]);
-    let mut y: Vec<nalgebra::DVector<f64>> = Vec::with_capacity(n);
+    // Forward: L·y = b, in place.
+    let mut r = DVector::<f64>::zeros(m);
     for t in 0..n {
-        let mut r = block(b, t);
+        r.copy_from_slice(&b[t * m..(t + 1) * m]);
         if t >= 1 {
-            r -= &l1[t] * &y[t - 1];
+            let prev = DVector::from_column_slice(&b[(t - 1) * m..t * m]);
+            r.gemv_tr(-1.0, &t1[t], &prev, 1.0);
         }
         if t >= 2 {
-            r -= &l2[t] * &y[t - 2];
+            let prev = DVector::from_column_slice(&b[(t - 2) * m..(t - 1) * m]);
+            r.gemv_tr(-1.0, &t2[t], &prev, 1.0);
         }
-        y.push(&inv[t] * r);
+        let y = &inv[t] * &r;
+        b[t * m..(t + 1) * m].copy_from_slice(y.as_slice());
     }
-    // Back: Lᵀ·x = y.
-    let mut x: Vec<nalgebra::DVector<f64>> = vec![nalgebra::DVector::zeros(m); n];
+    // Back: Lᵀ·x = y, in place.
     for t in (0..n).rev() {
-        let mut r = y[t].clone();
+        r.copy_from_slice(&b[t * m..(t + 1) * m]);
         if t + 1 < n {
-            r -= l1[t + 1].transpose() * &x[t + 1];
+            let next = DVector::from_column_slice(&b[(t + 1) * m..(t + 2) * m]);
+            r.gemv(-1.0, &t1[t + 1], &next, 1.0);
         }
         if t + 2 < n {
-            r -= l2[t + 2].transpose() * &x[t + 2];
+            let next = DVector::from_column_slice(&b[(t + 2) * m..(t + 3) * m]);
+            r.gemv(-1.0, &t2[t + 2], &next, 1.0);
         }
-        x[t] = inv[t].transpose() * r;
-    }
-    for t in 0..n {
-        b[t * m..(t + 1) * m].copy_from_slice(x[t].as_slice());
+        let xt = inv[t].tr_mul(&r);
+        b[t * m..(t + 1) * m].copy_from_slice(xt.as_slice());
     }
     Some(())
 }

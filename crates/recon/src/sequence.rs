@@ -227,15 +227,27 @@ pub fn reconstruct_sequence(
         return Err(ReconError::invalid("the track has no frames"));
     }
     // Root choices are made twice: on the track as given, and smoothed in
-    // time (noise flips choices made on single frames); the refinement
-    // fits the track as given from both, and the lower cost wins.
+    // time (noise flips choices made on single frames). The one whose
+    // lifted sequence fits the track as given at lower cost is refined.
+    let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let a = lift(raw, raw, view, model, params)?;
     let b = lift(&smooth(raw), raw, view, model, params)?;
-    Ok(if b.1 < a.1 { b.0 } else { a.0 })
+    let mut rec = if b.1 < a.1 { b.0 } else { a.0 };
+    // 3. Refinement of the whole sequence.
+    refine(
+        raw,
+        model,
+        params,
+        sigma_acc,
+        [true; 16],
+        &mut rec.camera_points,
+    );
+    rec.log.reprojection_rms_px = reprojection_rms_px(raw, &rec.camera_points);
+    Ok(rec)
 }
 
-/// The solver's steps 1–3 with root choices made on `obs`, the refinement
-/// against `raw`; the result and its final cost.
+/// The solver's steps 1–2 with root choices made on `obs`; the result and
+/// its cost against `raw`.
 fn lift(
     obs: &Observations,
     raw: &Observations,
@@ -314,14 +326,12 @@ fn lift(
     let mut decisions = Vec::new();
     lift_groups(obs, model, params, sigma_acc, &mut pts, &mut decisions);
 
-    // 3. Refinement of the whole sequence.
-    refine(raw, model, params, sigma_acc, [true; 16], &mut pts);
-    // 4. Once more from the refined trunk, whose depth the whole body now
-    //    fixes far better than three key pixels did.
-    decisions.clear();
-    lift_groups(obs, model, params, sigma_acc, &mut pts, &mut decisions);
-    let cost = refine(raw, model, params, sigma_acc, [true; 16], &mut pts);
-
+    let cost = cost(
+        raw,
+        model,
+        &Weights::new(raw, params, sigma_acc, [true; 16]),
+        &pts,
+    );
     let confidence = raw.weight.clone();
     let rms = reprojection_rms_px(raw, &pts);
     Ok((
@@ -460,6 +470,34 @@ struct Weights {
     acc: f64,
 }
 
+impl Weights {
+    fn new(
+        obs: &Observations,
+        params: &ReconParams,
+        sigma_acc: f64,
+        active: [bool; 16],
+    ) -> Weights {
+        Weights {
+            reproj: obs
+                .weight
+                .iter()
+                .map(|ws| {
+                    std::array::from_fn(|jn| {
+                        if active[jn] {
+                            ws[jn].sqrt() * obs.focal_px / params.sigma_px
+                        } else {
+                            0.0
+                        }
+                    })
+                })
+                .collect(),
+            active,
+            bone: 1.0 / params.sigma_bone_m,
+            acc: if obs.len() >= 3 { 1.0 / sigma_acc } else { 0.0 },
+        }
+    }
+}
+
 /// The refinement's cost `½Σr²`.
 fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]]) -> f64 {
     let mut c = 0.0;
@@ -519,24 +557,7 @@ fn refine(
     pts: &mut [[DVec3; 16]],
 ) -> f64 {
     let n = pts.len();
-    let w = Weights {
-        reproj: obs
-            .weight
-            .iter()
-            .map(|ws| {
-                std::array::from_fn(|jn| {
-                    if active[jn] {
-                        ws[jn].sqrt() * obs.focal_px / params.sigma_px
-                    } else {
-                        0.0
-                    }
-                })
-            })
-            .collect(),
-        active,
-        bone: 1.0 / params.sigma_bone_m,
-        acc: if n >= 3 { 1.0 / sigma_acc } else { 0.0 },
-    };
+    let w = Weights::new(obs, params, sigma_acc, active);
     let m = 48;
     let wa2 = w.acc * w.acc;
     // The acceleration part of JᵀJ: scalars per frame pair.

@@ -1,0 +1,139 @@
+//! Reconstruction accuracy on real CMU motion seen through a known camera
+//! (issue 7 item 6; spec 02 §6.3 T-REC-1, §6.4 T-REC-2/3): exact 2D is the
+//! projection of the clip retargeted onto vbhas16 (its true skeleton), so
+//! the truth is known to rounding. Short clips keep the tests fast; the
+//! full-length figures come from `tools/recon_report.sh`.
+
+use glam::DVec3;
+use vbhas_eval::{eval_3d, Joints3d, Report3d};
+use vbhas_motion::{read_bvh, BvhReadOptions, Motion, VBHAS16_JOINTS, VBHAS16_PARENTS};
+use vbhas_recon::synth::{add_noise, scene, Scene};
+use vbhas_recon::{observations, ray_sphere, reconstruct, Cue, ReconParams, Solver, SOLVE_ORDER};
+
+fn clip(name: &str, frames: usize) -> Motion {
+    let path = format!(
+        "{}/../../fixtures/cmu-misc/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let m = read_bvh(path.as_ref(), BvhReadOptions::default()).expect("fixture");
+    let m = m.resample(30.0).expect("resample");
+    m.slice(0, frames.min(m.frames())).expect("slice")
+}
+
+fn joints(points: &[[DVec3; 16]]) -> Joints3d {
+    Joints3d {
+        fps: 30.0,
+        names: VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+        parents: VBHAS16_PARENTS.to_vec(),
+        frames: points
+            .iter()
+            .map(|p| p.iter().map(|&x| Some(x)).collect())
+            .collect(),
+    }
+}
+
+fn run(
+    sc: &Scene,
+    track: &vbhas_motion::Track2d,
+    solver: Solver,
+) -> (Report3d, vbhas_recon::Reconstruction) {
+    let obs = observations(track, None, &sc.view).expect("observations");
+    let rec = reconstruct(
+        solver,
+        &obs,
+        &sc.view,
+        &sc.model,
+        None,
+        &ReconParams::default(),
+    )
+    .expect("reconstruct");
+    let r = eval_3d(
+        &joints(&sc.truth),
+        &joints(&rec.world_points(&sc.view)),
+        None,
+    )
+    .expect("eval");
+    (r, rec)
+}
+
+#[test]
+fn exact_2d_sequence_solver_resolves_every_ambiguity() {
+    // Issue 7 item 6: exact 2D, true skeleton and camera, ≤ 5 mm MPJPE.
+    for (name, distance, azimuth) in [("131_01.bvh", 4.0, 0.0), ("131_03.bvh", 4.0, 0.0)] {
+        let sc = scene(&clip(name, 120), distance, azimuth, 50.0).expect("scene");
+        let (seq, rec) = run(&sc, &sc.track, Solver::Sequence);
+        let (book, _) = run(&sc, &sc.track, Solver::Book);
+        let (s, b) = (seq.mpjpe_mm.unwrap(), book.mpjpe_mm.unwrap());
+        eprintln!(
+            "{name}: sequence {s:.1} mm (PA {:.1}), book {b:.1} mm",
+            seq.pa_mpjpe_mm.unwrap()
+        );
+        assert!(s <= 5.0, "{name}: sequence MPJPE {s:.1} mm");
+        assert!(
+            rec.log.reprojection_rms_px < 0.5,
+            "{name}: {} px",
+            rec.log.reprojection_rms_px
+        );
+        assert!(rec.log.decisions.iter().any(|d| d.cue == Cue::Smoothness));
+    }
+}
+
+#[test]
+fn t_rec_1_first_frame_roots_hold_the_truth_and_cues_pick_it() {
+    // Spec 02 §6.4 T-REC-1 on a real pose, 131_01's first frame, exact 2D:
+    // with the true neighbour, the truth is one of eq. 2-22's roots to
+    // 1e-9 m (an oracle choosing it is exact), and the book's cues
+    // (anatomy, then the near root when undecided; no brightness) choose
+    // it for at least 90 % of the two-root joints.
+    let sc = scene(&clip("131_01.bvh", 1), 4.0, 0.0, 50.0).expect("scene");
+    let (r, t) = sc.view.cam_from_world();
+    let cam: Vec<DVec3> = sc.truth[0].iter().map(|&x| r * x + t).collect();
+    let obs = observations(&sc.track, None, &sc.view).expect("observations");
+    for &(child, known) in &SOLVE_ORDER {
+        let len = (cam[child] - cam[known]).length();
+        let roots = ray_sphere(obs.rays[0][child].unwrap(), cam[known], len, 1e-3);
+        let best = roots
+            .candidates()
+            .iter()
+            .map(|c| c.distance(cam[child]))
+            .fold(f64::MAX, f64::min);
+        assert!(
+            best < 1e-9,
+            "{}: nearest root {best} m off",
+            VBHAS16_JOINTS[child]
+        );
+    }
+    let (_, rec) = run(&sc, &sc.track, Solver::Book);
+    let two: Vec<_> = rec.log.decisions.iter().filter(|d| d.roots == 2).collect();
+    let right = two
+        .iter()
+        .filter(|d| rec.camera_points[0][d.joint].distance(cam[d.joint]) < 1e-6)
+        .count();
+    eprintln!("frame 0: {right} of {} two-root choices right", two.len());
+    assert!(
+        two.len() >= 8 && right * 10 >= two.len() * 9,
+        "{right} of {}",
+        two.len()
+    );
+    assert_eq!(
+        rec.log.key_frames[0].candidates, 2,
+        "two P3P poses of the key triangle"
+    );
+}
+
+#[test]
+fn t_rec_3_noise_is_averaged_by_the_sequence_solver() {
+    // 2 px of Gaussian noise on the exact 2D (a stand-in for the tracker):
+    // both solvers are reported; the sequence solver must beat the book's.
+    let sc = scene(&clip("131_01.bvh", 90), 4.0, 0.0, 50.0).expect("scene");
+    let noisy = add_noise(&sc.track, 2.0, 7);
+    let (seq, _) = run(&sc, &noisy, Solver::Sequence);
+    let (book, _) = run(&sc, &noisy, Solver::Book);
+    let (s, b) = (seq.pa_mpjpe_mm.unwrap(), book.pa_mpjpe_mm.unwrap());
+    eprintln!(
+        "2 px noise: sequence MPJPE {:.1} PA {s:.1} mm, book MPJPE {:.1} PA {b:.1} mm",
+        seq.mpjpe_mm.unwrap(),
+        book.mpjpe_mm.unwrap()
+    );
+    assert!(s < b, "sequence PA-MPJPE {s:.1} mm, book {b:.1} mm");
+}

@@ -1,0 +1,223 @@
+//! `vbhas recon` end to end (issue 7 items 3, 6, 8): the exact 2D of a real
+//! clip through a known camera lifted back to 3D, stdin chaining, the
+//! decision log, and bad input refused with exit 1 and no output.
+
+mod util;
+
+use std::path::Path;
+use util::{fixture, motion, scratch, vbhas};
+use vbhas_eval::{eval_3d, Joints3d};
+use vbhas_motion::camera::CameraDocument;
+use vbhas_motion::{Points3d, Track2d};
+use vbhas_recon::synth::scene;
+
+/// Writes the exact track and the camera of 120 frames of 131_01 (30 fps,
+/// camera 4 m in front) into `dir`; returns the truth world positions.
+fn setup(dir: &Path) -> Vec<[glam::DVec3; 16]> {
+    let m = motion("cmu-misc/131_01.bvh")
+        .resample(30.0)
+        .unwrap()
+        .slice(0, 120)
+        .unwrap();
+    let sc = scene(&m, 4.0, 0.0, 50.0).unwrap();
+    std::fs::write(dir.join("t.json"), sc.track.to_json().unwrap()).unwrap();
+    let doc = CameraDocument::from_camera(&sc.view.camera, sc.view.image_size);
+    std::fs::write(dir.join("cam.json"), doc.to_json().unwrap()).unwrap();
+    sc.truth
+}
+
+/// MPJPE after root alignment (`vbhas_eval::eval_3d`), mm.
+fn mpjpe_mm(truth: &[[glam::DVec3; 16]], p: &Points3d) -> f64 {
+    let t = Joints3d {
+        fps: p.fps,
+        names: p.joints.clone(),
+        parents: p.parents.clone(),
+        frames: truth
+            .iter()
+            .map(|f| f.iter().map(|&x| Some(x)).collect())
+            .collect(),
+    };
+    eval_3d(&t, &Joints3d::from_points3d(p), None)
+        .unwrap()
+        .mpjpe_mm
+        .unwrap()
+}
+
+#[test]
+fn recon_lifts_exact_2d_back_to_the_truth() {
+    let dir = scratch();
+    let d = dir.path();
+    let truth = setup(d);
+    let out = d.join("out.points3d.json");
+    let log = d.join("log.json");
+    vbhas()
+        .arg("recon")
+        .arg(d.join("t.json"))
+        .arg("--camera")
+        .arg(d.join("cam.json"))
+        .arg("--skeleton")
+        .arg(fixture("cmu-misc/131_01.bvh"))
+        .arg("-o")
+        .arg(&out)
+        .arg("--log")
+        .arg(&log)
+        .assert()
+        .success();
+    let p = Points3d::from_json(&std::fs::read(&out).unwrap()).unwrap();
+    assert_eq!(p.frames.len(), 120);
+    let e = mpjpe_mm(&truth, &p);
+    assert!(e < 5.0, "sequence solver, exact 2D: {e:.2} mm");
+    let log: serde_json::Value = serde_json::from_slice(&std::fs::read(&log).unwrap()).unwrap();
+    assert_eq!(log["vbhas"], "recon_log");
+    assert_eq!(log["solver"], "sequence");
+    assert_eq!(log["key_frames"].as_array().unwrap().len(), 120);
+
+    // The book's solver through stdin, as `vbhas track … | vbhas recon -`.
+    let out = vbhas()
+        .args(["recon", "-", "--solver", "book", "--camera"])
+        .arg(d.join("cam.json"))
+        .arg("--skeleton")
+        .arg(fixture("cmu-misc/131_01.bvh"))
+        .pipe_stdin(d.join("t.json"))
+        .unwrap()
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let p = Points3d::from_json(&out.stdout).unwrap();
+    let book = mpjpe_mm(&truth, &p);
+    eprintln!("book solver, exact 2D, 120 frames: {book:.1} mm");
+    assert!(
+        book.is_finite() && book > e,
+        "book {book:.1} mm, sequence {e:.1} mm"
+    );
+}
+
+#[test]
+fn recon_marks_lost_joints_unconfident() {
+    let dir = scratch();
+    let d = dir.path();
+    setup(d);
+    let mut t = Track2d::from_json(&std::fs::read(d.join("t.json")).unwrap()).unwrap();
+    let wrist = t.joint_index("L_Wrist").unwrap();
+    for f in &mut t.cameras[0].frames[20..30] {
+        f.px[wrist] = None;
+        f.reliability[wrist] = 0.0;
+        f.state[wrist] = vbhas_motion::JointState::Lost;
+    }
+    std::fs::write(d.join("lost.json"), t.to_json().unwrap()).unwrap();
+    for solver in ["book", "sequence"] {
+        let out = vbhas()
+            .arg("recon")
+            .arg(d.join("lost.json"))
+            .args(["--solver", solver, "--camera"])
+            .arg(d.join("cam.json"))
+            .arg("--skeleton")
+            .arg(fixture("cmu-misc/131_01.bvh"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let p = Points3d::from_json(&out.stdout).unwrap();
+        let j = p.joints.iter().position(|n| n == "L_Wrist").unwrap();
+        assert_eq!(p.frames[25].confidence[j], 0.0, "{solver}");
+        assert_eq!(p.frames[10].confidence[j], 1.0, "{solver}");
+        assert!(p.frames[25].positions[j].is_some());
+    }
+}
+
+/// Runs recon with `args` after the track; expects exit 1, `want` in the
+/// message, and no output file.
+fn refused(d: &Path, track: &Path, args: &[&str], want: &str) {
+    let out_path = d.join("never.json");
+    let out = vbhas()
+        .arg("recon")
+        .arg(track)
+        .args(args)
+        .arg("-o")
+        .arg(&out_path)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+    assert!(err.contains(want), "{args:?}: expected '{want}' in: {err}");
+    assert!(!out_path.exists(), "a failed run leaves no file");
+}
+
+#[test]
+fn recon_refuses_bad_input() {
+    let dir = scratch();
+    let d = dir.path();
+    setup(d);
+    let text = std::fs::read_to_string(d.join("t.json")).unwrap();
+    let cam = d.join("cam.json");
+    let cam = cam.to_str().unwrap();
+    let write = |name: &str, body: String| {
+        let p = d.join(name);
+        std::fs::write(&p, body).unwrap();
+        p
+    };
+    // Key pixels no triangle projects to (collinear in frame 0): the book
+    // needs frame 0's pose (the sequence solver starts from another frame).
+    let mut t = Track2d::from_json(text.as_bytes()).unwrap();
+    let f0 = &mut t.cameras[0].frames[0];
+    let (l, r) = (f0.px[7].unwrap(), f0.px[8].unwrap());
+    f0.px[3] = Some([(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0]);
+    let p = write("flat.json", t.to_json().unwrap());
+    refused(
+        d,
+        &p,
+        &["--camera", cam, "--solver", "book"],
+        "frame 0: no key-triangle pose",
+    );
+    // A focal length that is no length is bad usage (exit 2).
+    let out = vbhas()
+        .arg("recon")
+        .arg(d.join("t.json"))
+        .arg("--focal=0")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--focal must be a positive"));
+    // A joint missing from the track.
+    let mut t = Track2d::from_json(text.as_bytes()).unwrap();
+    t.joints[12] = "Elbow?".into();
+    let p = write("missing.json", t.to_json().unwrap());
+    refused(
+        d,
+        &p,
+        &["--camera", cam],
+        "lacks the vbhas16 joints L_Elbow",
+    );
+    // NaN is not JSON.
+    let p = write(
+        "nan.json",
+        text.replacen("\"px\": [\n", "\"px\": [\n NaN,", 1),
+    );
+    refused(d, &p, &["--camera", cam], "nan.json");
+    // Frames of another size than the camera's.
+    let mut t = Track2d::from_json(text.as_bytes()).unwrap();
+    t.cameras[0].image_size = Some([320, 240]);
+    let p = write("size.json", t.to_json().unwrap());
+    refused(
+        d,
+        &p,
+        &["--camera", cam],
+        "320x240 px but the camera's images are 640x480",
+    );
+    // An empty track.
+    let mut t = Track2d::from_json(text.as_bytes()).unwrap();
+    t.cameras[0].frames.clear();
+    let p = write("empty.json", t.to_json().unwrap());
+    refused(d, &p, &["--camera", cam], "no frames");
+    // A skeleton that maps onto no vbhas16 naming.
+    let skel = fixture("cmu-misc/sinusoidal.bvh");
+    refused(
+        d,
+        &d.join("t.json"),
+        &["--camera", cam, "--skeleton", skel.to_str().unwrap()],
+        "L_Hip",
+    );
+}
