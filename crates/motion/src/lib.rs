@@ -11,6 +11,8 @@
 //! # Book
 //! - §6.1.2.1, §6.3.1: the 16-joint skeleton; spec 06 §0.2, spec 02 §1.3.
 //! - eq. (6-3): forward kinematics; spec 06 §0.3.
+//! - joint positions → BVH rotations: spec 02 §3.12 (ours; the book stops at
+//!   joint coordinates).
 //!
 //! # Entry points
 //! - [`read_bvh`] / [`parse_bvh`] and [`write_bvh`]: BVH files.
@@ -24,8 +26,12 @@
 //!   a motion ([`Points3d::from_motion`]), to and from JSON, to CSV.
 //! - [`camera`]: the pinhole camera with Brown–Conrady distortion, its
 //!   projection with Jacobians, and the `camera` and `rig` documents.
+//! - [`fit_vbhas16`]: world joint positions → the vbhas16 rotations whose
+//!   FK reproduces them (spec 02 §3.12), for writing captures as BVH.
 //! - [`Track2d`]: the `track2d` document (joint pixels per frame and
 //!   camera, with reliability and state).
+//! - [`Labels`] and [`Corrections`]: the `labels` and `corrections`
+//!   documents (joint pixels a user gives a tracker).
 //! - [`read_document`] / [`write_document`]: the `{"vbhas": kind, "version"}`
 //!   envelope every JSON document shares (DESIGN §4).
 //!
@@ -53,9 +59,11 @@ mod document;
 mod error;
 mod fk;
 mod gltf;
+mod labels;
 mod motion;
 mod number;
 mod points3d;
+mod pose_fit;
 mod rotation;
 mod skeleton;
 mod track2d;
@@ -71,9 +79,14 @@ pub use document::{check_document_header, read_document, write_document};
 pub use error::{MotionError, Result};
 pub use fk::{fk, fk_all, fk_into, world_from_local_into, world_positions, WorldTransform};
 pub use gltf::{gltf_bytes, GltfFormat};
+pub use labels::{
+    pixel_in_image, Correction, Corrections, DepthHint, Labels, CORRECTIONS_KIND,
+    CORRECTIONS_VERSION, LABELS_KIND, LABELS_VERSION,
+};
 pub use motion::{LocalTransform, Motion};
 pub use number::format_f64;
 pub use points3d::{Points3d, Points3dFrame, POINTS3D_KIND, POINTS3D_VERSION};
+pub use pose_fit::{fit_vbhas16, fit_vbhas16_report, Vbhas16Fit};
 pub use rotation::{
     continuous_expmaps, euler_from_quat, expmap_from_quat, make_continuous, quat_from_euler,
     quat_from_expmap, Axis,

@@ -15,6 +15,7 @@ pub mod overlay;
 pub mod recon;
 pub mod render;
 pub mod segment;
+pub mod track;
 
 use crate::io::{Input, MotionSource};
 use std::fmt;
