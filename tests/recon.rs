@@ -67,6 +67,24 @@ fn recon_lifts_exact_2d_back_to_the_truth() {
     assert_eq!(p.frames.len(), 120);
     let e = mpjpe_mm(&truth, &p);
     assert!(e < 5.0, "sequence solver, exact 2D: {e:.2} mm");
+    // BVH out: the fitted skeleton's FK is the result.
+    let bvh = d.join("out.bvh");
+    vbhas()
+        .arg("recon")
+        .arg(d.join("t.json"))
+        .arg("--camera")
+        .arg(d.join("cam.json"))
+        .arg("--skeleton")
+        .arg(fixture("cmu-misc/131_01.bvh"))
+        .arg("-o")
+        .arg(&bvh)
+        .assert()
+        .success();
+    let m = vbhas_motion::read_bvh(&bvh, vbhas_motion::BvhReadOptions::default()).unwrap();
+    assert_eq!(m.frames(), 120);
+    let fk = Joints3d::from_motion(&m, None).unwrap();
+    let r = eval_3d(&Joints3d::from_points3d(&p), &fk, None).unwrap();
+    assert!(r.mpjpe_mm.unwrap() < 1.0, "BVH fit {:?} mm", r.mpjpe_mm);
     let log: serde_json::Value = serde_json::from_slice(&std::fs::read(&log).unwrap()).unwrap();
     assert_eq!(log["vbhas"], "recon_log");
     assert_eq!(log["solver"], "sequence");
@@ -74,7 +92,9 @@ fn recon_lifts_exact_2d_back_to_the_truth() {
 
     // The book's solver through stdin, as `vbhas track … | vbhas recon -`.
     let out = vbhas()
-        .args(["recon", "-", "--solver", "book", "--camera"])
+        .args([
+            "recon", "-", "--solver", "book", "--points", "-", "--camera",
+        ])
         .arg(d.join("cam.json"))
         .arg("--skeleton")
         .arg(fixture("cmu-misc/131_01.bvh"))
@@ -109,7 +129,7 @@ fn recon_marks_lost_joints_unconfident() {
         let out = vbhas()
             .arg("recon")
             .arg(d.join("lost.json"))
-            .args(["--solver", solver, "--camera"])
+            .args(["--solver", solver, "--points", "-", "--camera"])
             .arg(d.join("cam.json"))
             .arg("--skeleton")
             .arg(fixture("cmu-misc/131_01.bvh"))

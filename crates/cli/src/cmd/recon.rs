@@ -8,8 +8,8 @@ use anyhow::Context;
 use std::path::{Path, PathBuf};
 use vbhas_motion::camera::{Camera, CameraDocument, Distortion, Intrinsics, Pose};
 use vbhas_motion::{
-    read_asf, read_bvh, retarget_vbhas16, vbhas16_skeleton, BvhReadOptions, Motion, Skeleton,
-    Track2d, Unit,
+    bvh_bytes, fit_vbhas16_report, read_asf, read_bvh, retarget_vbhas16, vbhas16_skeleton,
+    BvhReadOptions, Motion, Skeleton, Track2d, Unit,
 };
 use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
 
@@ -27,9 +27,9 @@ use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, Vie
 /// track get confidence 0.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
-    vbhas recon walk.track2d.json --camera cam.json --skeleton walk.bvh -o walk.points3d.json\n  \
+    vbhas recon walk.track2d.json --camera cam.json --skeleton walk.bvh -o walk.bvh --points walk.points3d.json\n  \
     vbhas recon walk.track2d.json --focal 686 --solver book --frames frames/ -o j.points3d.json --log log.json\n  \
-    vbhas track frames/ --labels first.json | vbhas recon - --camera cam.json -o walk.points3d.json")]
+    vbhas track frames/ --labels first.json | vbhas recon - --camera cam.json > walk.bvh")]
 pub struct Args {
     /// A track2d document; `-` reads stdin.
     #[arg(value_name = "TRACK2D")]
@@ -70,7 +70,8 @@ pub struct Args {
     /// Print the default parameters as JSON and exit.
     #[arg(long)]
     pub print_params: bool,
-    /// Output: a points3d document (.json); stdout when absent or `-`.
+    /// Output: BVH of the fitted skeleton (cm), or a points3d document when
+    /// the name ends in .json; stdout (BVH) when absent or `-`.
     #[arg(short, long, value_name = "PATH")]
     pub output: Option<PathBuf>,
     /// Also write the points3d document here.
@@ -91,7 +92,7 @@ fn parse_solver(s: &str) -> Result<Solver, String> {
 
 /// The subject's model: `--skeleton` retargeted onto vbhas16, or the
 /// default skeleton of `--height`.
-fn body_model(args: &Args) -> anyhow::Result<BodyModel> {
+fn body_model(args: &Args) -> anyhow::Result<(Skeleton, BodyModel)> {
     let skeleton: Skeleton = match &args.skeleton {
         None => vbhas16_skeleton(args.height, Unit::M)?,
         Some(path) => {
@@ -109,7 +110,8 @@ fn body_model(args: &Args) -> anyhow::Result<BodyModel> {
                 .skeleton
         }
     };
-    Ok(BodyModel::from_skeleton(&skeleton)?)
+    let model = BodyModel::from_skeleton(&skeleton)?;
+    Ok((skeleton, model))
 }
 
 /// The camera: a document, or `--focal` / the 50° fallback with the
@@ -198,13 +200,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(path) => serde_json::from_slice(&read_file(path)?)
             .with_context(|| format!("{}: not recon parameters", path.display()))?,
     };
-    if let Some(out) = &args.output {
-        if has_extension(out, "bvh") {
-            return Err(usage(
-                "BVH output is not available yet: write a points3d (.json) with -o or --points",
-            ));
-        }
-    }
+    let points_out = args
+        .output
+        .as_deref()
+        .is_some_and(|o| has_extension(o, "json"));
     let name = args.input.display().to_string();
     let bytes = read_file_or_stdin(&args.input, "track2d")?;
     let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
@@ -212,7 +211,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(v) => track.camera(v).and_then(|c| c.image_size),
         None => track.cameras.first().and_then(|c| c.image_size),
     };
-    let model = body_model(&args)?;
+    let (skeleton, model) = body_model(&args)?;
     let view = view(&args, track_size)?;
     let obs = observations(&track, args.view.as_deref(), &view).with_context(|| name.clone())?;
     let image = match &args.frames {
@@ -228,6 +227,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         rec.log.decisions.len()
     ));
     let points = rec.to_points3d(&view, track.fps).to_json()?;
+    let primary = if points_out {
+        points.clone().into_bytes()
+    } else {
+        // Spec 02 §3.12: the positions become rotations of the subject's
+        // skeleton, written in centimetres (DESIGN §2).
+        let fit = fit_vbhas16_report(&skeleton, &rec.world_points(&view), 1.0 / track.fps)
+            .with_context(|| name.clone())?;
+        msg::info(format_args!(
+            "recon: BVH fit, FK error mean {:.2} mm, max {:.2} mm",
+            fit.mean_error_m * 1e3,
+            fit.max_error_m * 1e3
+        ));
+        bvh_bytes(&fit.motion.with_unit(Unit::Cm))
+    };
     let log = match &args.log {
         Some(_) => Some(vbhas_recon::log_json(&rec.log)?),
         None => None,
@@ -240,7 +253,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Output::from_arg(Some(path)).write(points.as_bytes())?;
     }
     if args.output.is_some() || args.points.is_none() {
-        Output::from_arg(args.output.as_deref()).write(points.as_bytes())?;
+        Output::from_arg(args.output.as_deref()).write(&primary)?;
     }
     Ok(())
 }
