@@ -2,6 +2,7 @@
 //! clip through a known camera lifted back to 3D, stdin chaining, the
 //! decision log, and bad input refused with exit 1 and no output.
 
+#[allow(dead_code)] // Helpers other end-to-end tests use.
 mod util;
 
 use std::path::Path;

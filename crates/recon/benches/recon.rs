@@ -2,6 +2,7 @@
 //! solver and the sequence solver on 131_01 (30 fps, 249 frames), exact 2D
 //! and 2 px noise, true skeleton and camera.
 
+#![allow(missing_docs)] // criterion_group! generates an undocumented public fn
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use vbhas_motion::{read_bvh, BvhReadOptions};
 use vbhas_recon::synth::{add_noise, scene};

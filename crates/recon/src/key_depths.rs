@@ -122,12 +122,8 @@ mod tests {
             let after = place(q, DVec3::new(0.2, -0.1, 3.5) + shift);
             let rays = after.map(|p| p / p.z);
             let kd = key_depths(&rays, &d, before.map(|p| p.z), 1e-12, 100);
-            for i in 0..3 {
-                assert!(
-                    (kd.points[i] - after[i]).length() < 1e-6,
-                    "case {k}: {:?}",
-                    kd.points
-                );
+            for (got, want) in kd.points.iter().zip(&after) {
+                assert!((*got - *want).length() < 1e-6, "case {k}: {:?}", kd.points);
             }
         }
     }

@@ -370,12 +370,12 @@ fn lift_groups(
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
-        for k in 0..n {
+        for (k, pk) in pts.iter().enumerate() {
             let mut ck = Vec::with_capacity(combos);
             let mut uk = Vec::with_capacity(combos);
             let mut nk = Vec::new();
             for c in 0..combos {
-                let mut p = pts[k];
+                let mut p = *pk;
                 let mut u = 0.0;
                 for (bit, &(child, known)) in group.iter().enumerate() {
                     let len = link(model, child, known);
@@ -502,9 +502,8 @@ impl Weights {
 fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]]) -> f64 {
     let mut c = 0.0;
     for (k, p) in pts.iter().enumerate() {
-        for jn in 0..16 {
+        for (jn, &x) in p.iter().enumerate() {
             if let (Some(r), true) = (obs.rays[k][jn], w.active[jn]) {
-                let x = p[jn];
                 if x.z <= 1e-9 {
                     return f64::INFINITY;
                 }
