@@ -44,6 +44,28 @@ pub const VBHAS16_JOINTS: [&str; 16] = [
     "R_Wrist",
 ];
 
+/// The index of each joint in [`VBHAS16_JOINTS`], by name, for code that
+/// addresses joints of a `[_; 16]` array.
+pub mod v16 {
+    #![allow(missing_docs)] // Each constant is the joint it names.
+    pub const ROOT: usize = 0;
+    pub const L_HIP: usize = 1;
+    pub const R_HIP: usize = 2;
+    pub const CHEST: usize = 3;
+    pub const L_KNEE: usize = 4;
+    pub const R_KNEE: usize = 5;
+    pub const NECK: usize = 6;
+    pub const L_SHOULDER: usize = 7;
+    pub const R_SHOULDER: usize = 8;
+    pub const L_ANKLE: usize = 9;
+    pub const R_ANKLE: usize = 10;
+    pub const HEAD: usize = 11;
+    pub const L_ELBOW: usize = 12;
+    pub const R_ELBOW: usize = 13;
+    pub const L_WRIST: usize = 14;
+    pub const R_WRIST: usize = 15;
+}
+
 /// Parent of each joint of [`VBHAS16_JOINTS`], by index (spec 06 §0.2).
 pub const VBHAS16_PARENTS: [Option<usize>; 16] = [
     None,
@@ -600,6 +622,21 @@ fn is_descendant(s: &Skeleton, node: usize, ancestor: usize) -> bool {
 mod tests {
     use super::*;
     use crate::fk::world_positions;
+
+    #[test]
+    fn v16_indices_name_their_joints() {
+        use super::v16;
+        for (i, name) in [
+            (v16::ROOT, "Root"),
+            (v16::CHEST, "Chest"),
+            (v16::L_SHOULDER, "L_Shoulder"),
+            (v16::HEAD, "Head"),
+            (v16::R_WRIST, "R_Wrist"),
+            (v16::L_ANKLE, "L_Ankle"),
+        ] {
+            assert_eq!(VBHAS16_JOINTS[i], name);
+        }
+    }
 
     #[test]
     fn default_skeleton_has_the_spec_proportions() {

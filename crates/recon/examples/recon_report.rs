@@ -8,7 +8,6 @@
 use glam::DVec3;
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
-use vbhas_motion::camera::Pose;
 use vbhas_motion::{
     read_asf_amc, read_bvh, vbhas16_skeleton, AsfReadOptions, BvhReadOptions, Unit,
 };
@@ -78,11 +77,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // camera is also 50°) and the default camera→world mapping; PA-MPJPE
     // is what compares, as the world frames differ.
     let default_model = BodyModel::from_skeleton(&vbhas16_skeleton(1.75, Unit::M)?)?;
-    let mut fallback = sc.view;
-    fallback.camera.pose = Pose::from_rotation(
-        &nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0)),
-        nalgebra::Vector3::zeros(),
-    );
+    let fallback = View::focal_only(sc.view.camera.intrinsics.fx, [640, 480]);
     let cases: [(&str, &vbhas_motion::Track2d, &BodyModel, &View); 3] = [
         (
             "exact 2D, true skeleton+camera",

@@ -6,25 +6,8 @@ use crate::{ReconError, Result};
 use glam::DVec3;
 use vbhas_motion::{Skeleton, VBHAS16_JOINTS, VBHAS16_PARENTS};
 
-/// Indices into [`VBHAS16_JOINTS`].
-pub(crate) mod j {
-    pub const ROOT: usize = 0;
-    pub const L_HIP: usize = 1;
-    pub const R_HIP: usize = 2;
-    pub const CHEST: usize = 3;
-    pub const L_KNEE: usize = 4;
-    pub const R_KNEE: usize = 5;
-    pub const NECK: usize = 6;
-    pub const L_SHOULDER: usize = 7;
-    pub const R_SHOULDER: usize = 8;
-    pub const L_ANKLE: usize = 9;
-    pub const R_ANKLE: usize = 10;
-    pub const HEAD: usize = 11;
-    pub const L_ELBOW: usize = 12;
-    pub const R_ELBOW: usize = 13;
-    pub const L_WRIST: usize = 14;
-    pub const R_WRIST: usize = 15;
-}
+/// Joint indices, by name.
+pub(crate) use vbhas_motion::v16 as j;
 
 /// The key joints `[L_Shoulder, R_Shoulder, Chest]` (book §2.1.3.1), in the
 /// order `vbhas_calib::key_triangle_pose` takes them.

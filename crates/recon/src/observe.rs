@@ -4,7 +4,7 @@
 
 use crate::{ReconError, Result};
 use glam::{DMat3, DVec3};
-use vbhas_motion::camera::Camera;
+use vbhas_motion::camera::{Camera, Distortion, Intrinsics, Pose};
 use vbhas_motion::{JointState, Track2d, VBHAS16_JOINTS};
 
 /// How much an observation is trusted relative to a seen one, by state
@@ -22,6 +22,27 @@ pub struct View {
 }
 
 impl View {
+    /// A camera of focal length `focal_px` with the principal point at the
+    /// image centre and the default world of spec 02 §1.2: `(Xw, Yw, Zw) =
+    /// (Xc, −Yc, −Zc)`, the camera at the origin (`--focal` alone).
+    pub fn focal_only(focal_px: f64, size: [u32; 2]) -> View {
+        let flip = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
+        View {
+            camera: Camera {
+                intrinsics: Intrinsics {
+                    fx: focal_px,
+                    fy: focal_px,
+                    cx: 0.5 * (size[0] as f64 - 1.0),
+                    cy: 0.5 * (size[1] as f64 - 1.0),
+                    skew: 0.0,
+                },
+                distortion: Distortion::NONE,
+                pose: Pose::from_rotation(&flip, nalgebra::Vector3::zeros()),
+            },
+            image_size: Some(size),
+        }
+    }
+
     /// World→camera rotation as glam.
     pub fn cam_from_world(&self) -> (DMat3, DVec3) {
         let r = self.camera.pose.rotation();

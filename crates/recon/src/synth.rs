@@ -7,11 +7,10 @@ use crate::model::BodyModel;
 use crate::observe::View;
 use crate::{ReconError, Result};
 use glam::DVec3;
-use nalgebra::{Matrix3, Vector3};
-use vbhas_motion::camera::{Camera, Distortion, Intrinsics, Pose};
+use vbhas_motion::camera::Distortion;
 use vbhas_motion::{
-    fk_all, retarget_vbhas16, CameraTrack, JointState, Motion, Track2d, Track2dFrame,
-    VBHAS16_JOINTS,
+    fk_all, retarget_vbhas16, Motion, Points3d, Points3dFrame, Track2d, VBHAS16_JOINTS,
+    VBHAS16_PARENTS,
 };
 
 /// A motion seen by a camera, with the truth.
@@ -25,28 +24,6 @@ pub struct Scene {
     pub view: View,
     /// The exact track (no noise).
     pub track: Track2d,
-}
-
-/// A pinhole of horizontal field of view `hfov_deg` over `size`, at `eye`
-/// looking at `target` (world Y up), principal point at the image centre.
-pub fn camera_looking_at(hfov_deg: f64, size: [u32; 2], eye: DVec3, target: DVec3) -> Camera {
-    let f = 0.5 * size[0] as f64 / (0.5 * hfov_deg.to_radians()).tan();
-    let z = (target - eye).normalize();
-    let x = z.cross(DVec3::Y).normalize();
-    let y = z.cross(x);
-    let r = Matrix3::new(x.x, x.y, x.z, y.x, y.y, y.z, z.x, z.y, z.z);
-    let t = -(r * Vector3::new(eye.x, eye.y, eye.z));
-    Camera {
-        intrinsics: Intrinsics {
-            fx: f,
-            fy: f,
-            cx: 0.5 * (size[0] as f64 - 1.0),
-            cy: 0.5 * (size[1] as f64 - 1.0),
-            skew: 0.0,
-        },
-        distortion: Distortion::NONE,
-        pose: Pose::from_rotation(&r, t),
-    }
 }
 
 /// The vbhas16 world positions of `motion` (retargeted, so that the true
@@ -84,7 +61,8 @@ pub fn scene(motion: &Motion, distance_m: f64, azimuth_deg: f64, hfov_deg: f64) 
     let eye = DVec3::new(mean.x, chest, mean.z) + fwd * distance_m;
     let target = DVec3::new(mean.x, chest, mean.z);
     let size = [640, 480];
-    let camera = camera_looking_at(hfov_deg, size, eye, target);
+    let camera = vbhas_render::look_at(hfov_deg, size, eye, target, DVec3::Y, Distortion::NONE)
+        .map_err(|e| ReconError::invalid(e.to_string()))?;
     let view = View {
         camera,
         image_size: Some(size),
@@ -98,45 +76,23 @@ pub fn scene(motion: &Motion, distance_m: f64, azimuth_deg: f64, hfov_deg: f64) 
     })
 }
 
-/// The exact track of world points through the view (joints behind the
-/// camera are lost).
+/// The exact track of world points through the view (a perfect
+/// tracker: `vbhas_eval::track2d_from_points3d`; joints behind the camera
+/// are lost).
 pub fn project(points: &[[DVec3; 16]], view: &View, fps: f64) -> Track2d {
-    let frames = points
+    let mut doc = Points3d::new(
+        fps,
+        VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+        VBHAS16_PARENTS.to_vec(),
+    );
+    doc.frames = points
         .iter()
-        .map(|p| {
-            let px: Vec<Option<[f64; 2]>> = p
-                .iter()
-                .map(|x| view.camera.project(&Vector3::new(x.x, x.y, x.z)))
-                .collect();
-            Track2dFrame {
-                reliability: px
-                    .iter()
-                    .map(|p| if p.is_some() { 1.0 } else { 0.0 })
-                    .collect(),
-                state: px
-                    .iter()
-                    .map(|p| {
-                        if p.is_some() {
-                            JointState::Ok
-                        } else {
-                            JointState::Lost
-                        }
-                    })
-                    .collect(),
-                px,
-            }
+        .map(|p| Points3dFrame {
+            positions: p.iter().map(|&x| Some(x)).collect(),
+            confidence: vec![1.0; 16],
         })
         .collect();
-    Track2d {
-        fps,
-        first_frame: 0,
-        joints: VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
-        cameras: vec![CameraTrack {
-            name: "cam0".into(),
-            image_size: view.image_size,
-            frames,
-        }],
-    }
+    vbhas_eval::track2d_from_points3d(&doc, "cam0", &view.camera, view.image_size)
 }
 
 /// `track` with independent Gaussian noise of `sigma_px` on every pixel

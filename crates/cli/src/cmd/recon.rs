@@ -6,7 +6,7 @@ use crate::io::{has_extension, read_file, read_file_or_stdin, Output};
 use crate::msg;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
-use vbhas_motion::camera::{Camera, CameraDocument, Distortion, Intrinsics, Pose};
+use vbhas_motion::camera::CameraDocument;
 use vbhas_motion::{
     bvh_bytes, fit_vbhas16_report, read_asf, read_bvh, retarget_vbhas16, vbhas16_skeleton,
     BvhReadOptions, Motion, Skeleton, Track2d, Unit,
@@ -142,21 +142,7 @@ fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
             f
         }
     };
-    let flip = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
-    Ok(View {
-        camera: Camera {
-            intrinsics: Intrinsics {
-                fx: f,
-                fy: f,
-                cx: 0.5 * (size[0] as f64 - 1.0),
-                cy: 0.5 * (size[1] as f64 - 1.0),
-                skew: 0.0,
-            },
-            distortion: Distortion::NONE,
-            pose: Pose::from_rotation(&flip, nalgebra::Vector3::zeros()),
-        },
-        image_size: Some(size),
-    })
+    Ok(View::focal_only(f, size))
 }
 
 /// The first tracked frame's image, for the brightness cue.
