@@ -28,7 +28,8 @@ use std::process::ExitCode;
     vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10\n  \
     vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/\n  \
     vbhas track frames/ --labels frames/truth.track2d.json -o walk.track2d.json\n  \
-    vbhas recon frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o walk.points3d.json")]
+    vbhas recon frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o walk.bvh\n  \
+    vbhas capture frames/ --labels frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o walk.bvh")]
 struct Cli {
     /// Print nothing on stderr but errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
@@ -58,6 +59,7 @@ enum Command {
     Overlay(cmd::overlay::Args),
     Track(cmd::track::Args),
     Recon(cmd::recon::Args),
+    Capture(cmd::capture::Args),
 }
 
 fn run(command: Command) -> anyhow::Result<()> {
@@ -78,6 +80,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Track(args) => cmd::track::run(args),
         Command::Overlay(args) => cmd::overlay::run(args),
         Command::Recon(args) => cmd::recon::run(args),
+        Command::Capture(args) => cmd::capture::run(args),
     }
 }
 

@@ -4,6 +4,7 @@
 
 pub mod calib;
 pub mod camera;
+pub mod capture;
 pub mod convert;
 pub mod eval;
 pub mod fk;

@@ -82,7 +82,7 @@ pub struct Args {
     pub log: Option<PathBuf>,
 }
 
-fn parse_solver(s: &str) -> Result<Solver, String> {
+pub(crate) fn parse_solver(s: &str) -> Result<Solver, String> {
     match s {
         "book" => Ok(Solver::Book),
         "sequence" => Ok(Solver::Sequence),
@@ -174,38 +174,44 @@ fn first_image(
     Ok(img)
 }
 
-/// Runs `vbhas recon`.
-pub fn run(args: Args) -> anyhow::Result<()> {
-    if args.print_params {
-        let mut text = serde_json::to_string_pretty(&ReconParams::default())?;
-        text.push('\n');
-        return Output::Stdout.write(text.as_bytes());
-    }
-    let params: ReconParams = match &args.params {
+/// What one reconstruction writes: the primary output (BVH, or the
+/// points3d for a `.json` -o), the points3d, and the decision log when
+/// `--log` asked for it.
+pub(crate) struct Lifted {
+    primary: Vec<u8>,
+    points: String,
+    log: Option<String>,
+}
+
+fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
+    Ok(match &args.params {
         None => ReconParams::default(),
         Some(path) => serde_json::from_slice(&read_file(path)?)
             .with_context(|| format!("{}: not recon parameters", path.display()))?,
-    };
+    })
+}
+
+/// Lifts `track` (read from `name`) to 3D and fits the skeleton, as `args`
+/// say; writes nothing. `vbhas capture` runs it on its own track.
+pub(crate) fn lift(args: &Args, track: &Track2d, name: &str) -> anyhow::Result<Lifted> {
+    let params = recon_params(args)?;
     let points_out = args
         .output
         .as_deref()
         .is_some_and(|o| has_extension(o, "json"));
-    let name = args.input.display().to_string();
-    let bytes = read_file_or_stdin(&args.input, "track2d")?;
-    let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
     let track_size = match &args.view {
         Some(v) => track.camera(v).and_then(|c| c.image_size),
         None => track.cameras.first().and_then(|c| c.image_size),
     };
-    let (skeleton, model) = body_model(&args)?;
-    let view = view(&args, track_size)?;
-    let obs = observations(&track, args.view.as_deref(), &view).with_context(|| name.clone())?;
+    let (skeleton, model) = body_model(args)?;
+    let view = view(args, track_size)?;
+    let obs = observations(track, args.view.as_deref(), &view).with_context(|| name.to_string())?;
     let image = match &args.frames {
-        Some(dir) => Some(first_image(dir, &track, track_size.or(view.image_size))?),
+        Some(dir) => Some(first_image(dir, track, track_size.or(view.image_size))?),
         None => None,
     };
     let rec = reconstruct(args.solver, &obs, &view, &model, image.as_ref(), &params)
-        .with_context(|| name.clone())?;
+        .with_context(|| name.to_string())?;
     msg::info(format_args!(
         "recon: {} frames, reprojection {:.2} px rms, {} decisions logged",
         rec.camera_points.len(),
@@ -219,7 +225,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // Spec 02 §3.12: the positions become rotations of the subject's
         // skeleton, written in centimetres (DESIGN §2).
         let fit = fit_vbhas16_report(&skeleton, &rec.world_points(&view), 1.0 / track.fps)
-            .with_context(|| name.clone())?;
+            .with_context(|| name.to_string())?;
         msg::info(format_args!(
             "recon: BVH fit, FK error mean {:.2} mm, max {:.2} mm",
             fit.mean_error_m * 1e3,
@@ -231,15 +237,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(_) => Some(vbhas_recon::log_json(&rec.log)?),
         None => None,
     };
-    // Everything is computed before anything is written.
-    if let (Some(path), Some(text)) = (&args.log, &log) {
+    Ok(Lifted {
+        primary,
+        points,
+        log,
+    })
+}
+
+/// Writes what [`lift`] made to the paths `args` name (all computed
+/// before anything is written).
+pub(crate) fn write(args: &Args, lifted: &Lifted) -> anyhow::Result<()> {
+    if let (Some(path), Some(text)) = (&args.log, &lifted.log) {
         Output::from_arg(Some(path)).write(text.as_bytes())?;
     }
     if let Some(path) = &args.points {
-        Output::from_arg(Some(path)).write(points.as_bytes())?;
+        Output::from_arg(Some(path)).write(lifted.points.as_bytes())?;
     }
     if args.output.is_some() || args.points.is_none() {
-        Output::from_arg(args.output.as_deref()).write(&primary)?;
+        Output::from_arg(args.output.as_deref()).write(&lifted.primary)?;
     }
     Ok(())
+}
+
+/// Runs `vbhas recon`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.print_params {
+        let mut text = serde_json::to_string_pretty(&ReconParams::default())?;
+        text.push('\n');
+        return Output::Stdout.write(text.as_bytes());
+    }
+    recon_params(&args)?;
+    let name = args.input.display().to_string();
+    let bytes = read_file_or_stdin(&args.input, "track2d")?;
+    let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
+    let lifted = lift(&args, &track, &name)?;
+    write(&args, &lifted)
 }

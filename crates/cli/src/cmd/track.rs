@@ -224,20 +224,10 @@ fn report_table(r: &Report) -> String {
     s
 }
 
-/// Runs `vbhas track`.
-pub fn run(args: Args) -> anyhow::Result<()> {
-    let params = params(&args)?;
-    if args.print_params {
-        let mut text = serde_json::to_string_pretty(&params)?;
-        text.push('\n');
-        return Output::Stdout.write(text.as_bytes());
-    }
-    let out = Output::from_arg(args.output.as_deref());
-    if args.json && matches!(out, Output::Stdout) {
-        return Err(usage(
-            "--report --json prints the report on stdout: give -o PATH for the track",
-        ));
-    }
+/// Tracks the frames of `args` (everything but the output): the tracker's
+/// result and the parameters it ran with. `vbhas capture` runs it too.
+pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
+    let params = params(args)?;
     let paths = frame_paths(&args.frames)?;
     let seed = seed(&args.labels)?;
     let size = vbhas_track::check_frame_sizes(&paths)?;
@@ -265,7 +255,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         paths.len(),
         paths.len() as f64 / secs.max(1e-9)
     ));
-    let text = tracked.track2d.to_json()?;
     if !tracked.flagged.is_empty() && !args.report {
         msg::warn(format_args!(
             "{} low-reliability runs could not be interpolated (marked occluded); \
@@ -273,6 +262,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             tracked.flagged.len()
         ));
     }
+    Ok((tracked, params))
+}
+
+/// Runs `vbhas track`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.print_params {
+        let mut text = serde_json::to_string_pretty(&params(&args)?)?;
+        text.push('\n');
+        return Output::Stdout.write(text.as_bytes());
+    }
+    let out = Output::from_arg(args.output.as_deref());
+    if args.json && matches!(out, Output::Stdout) {
+        return Err(usage(
+            "--report --json prints the report on stdout: give -o PATH for the track",
+        ));
+    }
+    let (tracked, params) = track(&args)?;
+    let text = tracked.track2d.to_json()?;
     let report = args.report.then(|| {
         let threshold = args.threshold.unwrap_or(1.0 / params.kappa);
         Report {

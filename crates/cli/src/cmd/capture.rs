@@ -1,0 +1,123 @@
+//! `vbhas capture`: video to BVH in one run, `vbhas track` then `vbhas
+//! recon` in-process (the book's VBHAS V1.0, §2.1). Each half is its own
+//! command's code; this only carries the options across.
+
+use crate::io::Output;
+use std::path::PathBuf;
+use vbhas_motion::Unit;
+use vbhas_recon::Solver;
+
+/// Tracks the 16 joints through a folder of frames from joints labelled on
+/// one frame, lifts them to 3D and writes the motion as BVH: `vbhas track`
+/// and `vbhas recon` in one run, the frames also serving recon's
+/// brightness cue. The same as `vbhas track FRAMES/ --labels L | vbhas
+/// recon - …`. Nothing is written unless the whole run succeeds.
+#[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas capture frames/ --labels first.json --focal 686 -o walk.bvh\n  \
+    vbhas capture frames/ --labels frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o out.bvh && vbhas eval --truth frames/truth.points3d.json out.bvh\n  \
+    vbhas capture frames/ --labels first.json --fix fixes.json --track t.track2d.json --points p.points3d.json -o walk.bvh")]
+pub struct Args {
+    /// Folder of frames (PNG, JPEG or EXR, natural order of names).
+    #[arg(value_name = "FRAMES")]
+    pub frames: PathBuf,
+    /// Joint pixels to start from: a labels document or a track2d
+    /// document (its first frame).
+    #[arg(long, value_name = "LABELS.json")]
+    pub labels: PathBuf,
+    /// User corrections (a corrections document), as `vbhas track --fix`.
+    #[arg(long, value_name = "FIXES.json")]
+    pub fix: Option<PathBuf>,
+    /// Frames per second of the video.
+    #[arg(long, value_name = "FPS", value_parser = super::parse_fps)]
+    pub fps: Option<f64>,
+    /// A camera document: K, lens, and the world the motion is written in.
+    #[arg(long, value_name = "CAMERA.json", conflicts_with = "focal")]
+    pub camera: Option<PathBuf>,
+    /// Focal length in pixels (principal point at the image centre);
+    /// without it or --camera, a 50° horizontal field of view.
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// A motion file (BVH, or ASF) whose skeleton maps onto vbhas16: its
+    /// bone lengths are the subject's.
+    #[arg(long, value_name = "FILE")]
+    pub skeleton: Option<PathBuf>,
+    /// The skeleton file's length unit, overriding inference.
+    #[arg(long, value_name = "UNIT", requires = "skeleton")]
+    pub unit: Option<Unit>,
+    /// Subject height in metres for the default vbhas16 skeleton.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 1.75,
+        conflicts_with = "skeleton"
+    )]
+    pub height: f64,
+    /// book (the book's frame-by-frame rule) or sequence (ours).
+    #[arg(long, value_name = "SOLVER", default_value = "sequence", value_parser = super::recon::parse_solver)]
+    pub solver: Solver,
+    /// Tracker parameters (JSON, as `vbhas track --params`).
+    #[arg(long, value_name = "PARAMS.json")]
+    pub track_params: Option<PathBuf>,
+    /// Reconstruction parameters (JSON, as `vbhas recon --params`).
+    #[arg(long, value_name = "PARAMS.json")]
+    pub recon_params: Option<PathBuf>,
+    /// Output BVH (a points3d for `.json`); stdout when absent or `-`.
+    #[arg(short, long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+    /// Also write the 2D track (track2d document) here.
+    #[arg(long, value_name = "PATH")]
+    pub track: Option<PathBuf>,
+    /// Also write the 3D joint positions (points3d document) here.
+    #[arg(long, value_name = "PATH")]
+    pub points: Option<PathBuf>,
+    /// Write the reconstruction's decision log (recon_log JSON) here.
+    #[arg(long, value_name = "PATH")]
+    pub log: Option<PathBuf>,
+}
+
+/// Runs `vbhas capture`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let track_args = super::track::Args {
+        frames: args.frames.clone(),
+        labels: args.labels,
+        fix: args.fix,
+        output: None,
+        fps: args.fps,
+        similarity: None,
+        limb_predictor: None,
+        occlusion_interp: None,
+        params: args.track_params,
+        print_params: false,
+        report: false,
+        json: false,
+        threshold: None,
+    };
+    let recon_args = super::recon::Args {
+        input: args.frames.clone(),
+        camera: args.camera,
+        focal: args.focal,
+        view: None,
+        skeleton: args.skeleton,
+        unit: args.unit,
+        height: args.height,
+        solver: args.solver,
+        frames: Some(args.frames.clone()),
+        params: args.recon_params,
+        print_params: false,
+        output: args.output,
+        points: args.points,
+        log: args.log,
+    };
+    let (tracked, _) = super::track::track(&track_args)?;
+    let lifted = super::recon::lift(
+        &recon_args,
+        &tracked.track2d,
+        &format!("the track of {}", args.frames.display()),
+    )?;
+    // Both halves succeeded: now write, the track first.
+    if let Some(path) = &args.track {
+        Output::from_arg(Some(path)).write(tracked.track2d.to_json()?.as_bytes())?;
+    }
+    super::recon::write(&recon_args, &lifted)
+}

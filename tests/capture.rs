@@ -1,0 +1,209 @@
+//! End-to-end tests of `vbhas capture` (issue 7 item 4): video to BVH in
+//! one run equals `vbhas track | vbhas recon -`; the BVH it writes, read
+//! back, reproduces the 3D joints it wrote; the captured motion is measured
+//! against the render's exact 3D truth; and a failing half writes nothing.
+//!
+//! The clip is 45 frames of CMU 131_03 (hop) at 640×480, natural look on
+//! clutter with noise 2, camera 4 m away at chest height framing the root
+//! path, rendered once through the binary.
+
+#[allow(dead_code)]
+mod util;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use util::{fixture, scratch, vbhas};
+use vbhas_eval::{eval_3d, Joints3d};
+use vbhas_motion::{read_bvh, BvhReadOptions, Labels, Points3d, Track2d};
+
+const CLIP: &str = "cmu-misc/131_03.bvh";
+
+/// The shared render: (scratch dir kept alive, frames folder, camera).
+fn clip() -> &'static (tempfile::TempDir, PathBuf, PathBuf) {
+    static CLIP_DIR: OnceLock<(tempfile::TempDir, PathBuf, PathBuf)> = OnceLock::new();
+    CLIP_DIR.get_or_init(|| {
+        let dir = scratch();
+        let cam = dir.path().join("cam.json");
+        vbhas()
+            .args(["camera", "--eye", "0,1.3,4", "--look-at", "0,1.1,0"])
+            .arg("--follow")
+            .arg("root")
+            .arg(fixture(CLIP))
+            .arg("-o")
+            .arg(&cam)
+            .assert()
+            .success();
+        let frames = dir.path().join("frames");
+        vbhas()
+            .arg("render")
+            .arg(fixture(CLIP))
+            .arg("--camera")
+            .arg(&cam)
+            .arg("--out")
+            .arg(&frames)
+            .args(["--fps", "30", "--frames", "0:45", "--look", "natural"])
+            .args(["--background", "clutter", "--noise", "2", "--seed", "1"])
+            .assert()
+            .success();
+        (dir, frames, cam)
+    })
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `vbhas capture` with the camera and true skeleton, labels from the
+/// render's first frame; returns (BVH, track2d, points3d) paths.
+fn capture(out: &Path) -> (PathBuf, PathBuf, PathBuf) {
+    let (_, frames, cam) = clip();
+    let (bvh, track, points) = (
+        out.join("c.bvh"),
+        out.join("c.track2d.json"),
+        out.join("c.points3d.json"),
+    );
+    vbhas()
+        .arg("capture")
+        .arg(frames)
+        .arg("--labels")
+        .arg(frames.join("truth.track2d.json"))
+        .arg("--camera")
+        .arg(cam)
+        .arg("--skeleton")
+        .arg(fixture(CLIP))
+        .arg("--track")
+        .arg(&track)
+        .arg("--points")
+        .arg(&points)
+        .arg("-o")
+        .arg(&bvh)
+        .assert()
+        .success();
+    (bvh, track, points)
+}
+
+#[test]
+fn capture_is_track_piped_into_recon() {
+    let dir = scratch();
+    let (bvh, track, points) = capture(dir.path());
+    let (_, frames, cam) = clip();
+    let tracked = vbhas()
+        .arg("track")
+        .arg(frames)
+        .arg("--labels")
+        .arg(frames.join("truth.track2d.json"))
+        .output()
+        .unwrap();
+    assert!(tracked.status.success());
+    assert_eq!(tracked.stdout, read(&track), "capture's track is track's");
+    let piped = dir.path().join("p.bvh");
+    let piped_points = dir.path().join("p.points3d.json");
+    vbhas()
+        .args(["recon", "-", "--camera"])
+        .arg(cam)
+        .arg("--skeleton")
+        .arg(fixture(CLIP))
+        .arg("--frames")
+        .arg(frames)
+        .arg("--points")
+        .arg(&piped_points)
+        .arg("-o")
+        .arg(&piped)
+        .write_stdin(tracked.stdout)
+        .assert()
+        .success();
+    assert_eq!(read(&piped), read(&bvh), "the BVH through the pipe");
+    assert_eq!(read(&piped_points), read(&points));
+}
+
+/// The written BVH, re-read, reproduces the points3d capture wrote, and
+/// both are measured against the render's truth (figures printed).
+#[test]
+fn captured_bvh_matches_its_points_and_the_truth() {
+    let dir = scratch();
+    let (bvh, _, points) = capture(dir.path());
+    let (_, frames, _) = clip();
+    let motion = read_bvh(&bvh, BvhReadOptions::default()).unwrap();
+    assert_eq!(motion.frames(), 45);
+    let from_bvh = Joints3d::from_motion(&motion, None).unwrap();
+    let written = Joints3d::from_points3d(&Points3d::from_json(&read(&points)).unwrap());
+    let truth = Joints3d::from_points3d(
+        &Points3d::from_json(&read(&frames.join("truth.points3d.json"))).unwrap(),
+    );
+    let fit = eval_3d(&written, &from_bvh, None).unwrap();
+    let bvh_vs_truth = eval_3d(&truth, &from_bvh, None).unwrap();
+    let points_vs_truth = eval_3d(&truth, &written, None).unwrap();
+    let fit_mm = fit.mpjpe_mm.unwrap();
+    eprintln!(
+        "131_03 0:45 capture: BVH vs its points3d mpjpe {:.2} mm; vs truth: BVH mpjpe {:.1} mm \
+         pa {:.1} mm, points3d mpjpe {:.1} mm pa {:.1} mm",
+        fit_mm,
+        bvh_vs_truth.mpjpe_mm.unwrap(),
+        bvh_vs_truth.pa_mpjpe_mm.unwrap(),
+        points_vs_truth.mpjpe_mm.unwrap(),
+        points_vs_truth.pa_mpjpe_mm.unwrap(),
+    );
+    assert!(
+        fit_mm <= 1.0,
+        "the BVH reproduces its points3d to {:.2} mm",
+        fit_mm
+    );
+}
+
+#[test]
+fn a_failing_capture_writes_nothing() {
+    let dir = scratch();
+    let (_, frames, _) = clip();
+    let out = dir.path().join("c.bvh");
+    let track = dir.path().join("c.track2d.json");
+    // Key pixels no triangle projects to (Chest on the shoulder line):
+    // tracking succeeds, the book's frame-0 pose must fail, and neither the
+    // track nor the BVH may be left behind.
+    let truth = Track2d::from_json(&read(&frames.join("truth.track2d.json"))).unwrap();
+    let px = &truth.cameras[0].frames[0].px;
+    let (l, r) = (px[7].unwrap(), px[8].unwrap());
+    let mut labels = Labels {
+        image_size: truth.cameras[0].image_size.unwrap(),
+        frame: 0,
+        joints: truth
+            .joints
+            .iter()
+            .zip(px)
+            .map(|(n, p)| (n.clone(), p.unwrap()))
+            .collect(),
+        depth_hint: Default::default(),
+    };
+    labels.joints.insert(
+        "Chest".to_string(),
+        [(l[0] + r[0]) / 2.0, (l[1] + r[1]) / 2.0],
+    );
+    let flat = dir.path().join("flat.json");
+    std::fs::write(&flat, labels.to_json().unwrap()).unwrap();
+    vbhas()
+        .arg("capture")
+        .arg(frames)
+        .arg("--labels")
+        .arg(&flat)
+        .args(["--focal", "700", "--solver", "book"])
+        .arg("--track")
+        .arg(&track)
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .code(1)
+        .stderr(predicates::str::contains("no key-triangle pose"));
+    assert!(!out.exists() && !track.exists());
+    let empty = dir.path().join("empty");
+    std::fs::create_dir(&empty).unwrap();
+    vbhas()
+        .arg("capture")
+        .arg(&empty)
+        .arg("--labels")
+        .arg(frames.join("truth.track2d.json"))
+        .arg("-o")
+        .arg(&out)
+        .assert()
+        .failure()
+        .stderr(predicates::str::contains("empty"));
+    assert!(!out.exists());
+}
