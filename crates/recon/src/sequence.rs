@@ -400,7 +400,7 @@ fn lift_groups(
                         u += ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2);
                     }
                     if violates(child, x, &p) || hinge_violates(child, x, &p) {
-                        u += penalty;
+                        u += penalty * sigma_acc.powi(2);
                     }
                     p[child] = x;
                     // Rigid distances to joints already placed (the pelvis).
