@@ -161,6 +161,10 @@ pub struct TrackParams {
     pub ref_window: usize,
     /// Floor of `D_ref` [O] (normalized similarity).
     pub d_ref_floor: f64,
+    /// Reliable frames a block needs in its history before any frame is
+    /// judged low [O]: the seed's next frame alone matches its model too
+    /// well to be the reference.
+    pub min_history: usize,
     /// Longest low-reliability run that is interpolated, frames [O].
     pub max_gap: usize,
     /// What the interpolation fills (§3.7).
@@ -202,6 +206,7 @@ impl Default for TrackParams {
             kappa: 1.5,
             ref_window: 10,
             d_ref_floor: 0.01,
+            min_history: 3,
             max_gap: 15,
             occlusion_interp: OcclusionInterp::Subtree,
             min_valid_fraction: 0.5,
@@ -580,6 +585,8 @@ struct BoneState {
     model: Model,
     aspect: f64,
     history: VecDeque<f64>,
+    /// Consecutive low-reliability frames up to now.
+    low_run: usize,
 }
 
 /// The tracker between frames.
@@ -793,6 +800,7 @@ impl State {
                     model: Model::take(frame, &block, params.extend_frac),
                     aspect: n / m,
                     history: VecDeque::new(),
+                    low_run: 0,
                 }
             })
             .collect();
@@ -829,8 +837,19 @@ impl State {
         params: &TrackParams,
     ) -> BlockRecord {
         let st = &mut self.bones[b];
-        let r = d_ref(&st.history, params.d_ref_floor);
-        let low = !fixed && r.is_some_and(|r| d > params.kappa * r);
+        let r = (st.history.len() >= params.min_history)
+            .then(|| d_ref(&st.history, params.d_ref_floor))
+            .flatten();
+        let mut low = !fixed && r.is_some_and(|r| d > params.kappa * r);
+        st.low_run = if low { st.low_run + 1 } else { 0 };
+        if st.low_run > params.max_gap {
+            // A run too long to interpolate has outlived its reference:
+            // the colours seen now become the model again, or a block whose
+            // look changed (a turn, light) stays low for good [O].
+            st.history.clear();
+            st.low_run = 0;
+            low = false;
+        }
         st.prev_theta = Some(st.block.theta);
         st.prev_m = Some(st.block.m);
         st.block = block;
