@@ -4,8 +4,6 @@
 
 use crate::io::Output;
 use std::path::PathBuf;
-use vbhas_motion::Unit;
-use vbhas_recon::Solver;
 
 /// Tracks the 16 joints through a folder of frames from joints labelled on
 /// one frame, lifts them to 3D and writes the motion as BVH: `vbhas track`
@@ -31,31 +29,8 @@ pub struct Args {
     /// Frames per second of the video.
     #[arg(long, value_name = "FPS", value_parser = super::parse_fps)]
     pub fps: Option<f64>,
-    /// A camera document: K, lens, and the world the motion is written in.
-    #[arg(long, value_name = "CAMERA.json", conflicts_with = "focal")]
-    pub camera: Option<PathBuf>,
-    /// Focal length in pixels (principal point at the image centre);
-    /// without it or --camera, a 50° horizontal field of view.
-    #[arg(long, value_name = "PX")]
-    pub focal: Option<f64>,
-    /// A motion file (BVH, or ASF) whose skeleton maps onto vbhas16: its
-    /// bone lengths are the subject's.
-    #[arg(long, value_name = "FILE")]
-    pub skeleton: Option<PathBuf>,
-    /// The skeleton file's length unit, overriding inference.
-    #[arg(long, value_name = "UNIT", requires = "skeleton")]
-    pub unit: Option<Unit>,
-    /// Subject height in metres for the default vbhas16 skeleton.
-    #[arg(
-        long,
-        value_name = "M",
-        default_value_t = 1.75,
-        conflicts_with = "skeleton"
-    )]
-    pub height: f64,
-    /// book (the book's frame-by-frame rule) or sequence (ours).
-    #[arg(long, value_name = "SOLVER", default_value = "sequence", value_parser = super::recon::parse_solver)]
-    pub solver: Solver,
+    #[command(flatten)]
+    pub subject: super::recon::SubjectArgs,
     /// Tracker parameters (JSON, as `vbhas track --params`).
     #[arg(long, value_name = "PARAMS.json")]
     pub track_params: Option<PathBuf>,
@@ -95,13 +70,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let recon_args = super::recon::Args {
         input: args.frames.clone(),
-        camera: args.camera,
-        focal: args.focal,
+        subject: args.subject,
         view: None,
-        skeleton: args.skeleton,
-        unit: args.unit,
-        height: args.height,
-        solver: args.solver,
         frames: Some(args.frames.clone()),
         params: args.recon_params,
         print_params: false,

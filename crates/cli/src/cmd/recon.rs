@@ -31,36 +31,14 @@ use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, Vie
     vbhas recon walk.track2d.json --focal 686 --solver book --frames frames/ -o j.points3d.json --log log.json\n  \
     vbhas track frames/ --labels first.json | vbhas recon - --camera cam.json > walk.bvh")]
 pub struct Args {
-    /// A track2d document; `-` reads stdin.
-    #[arg(value_name = "TRACK2D")]
+    /// A track2d document; `-` (the default) reads stdin.
+    #[arg(value_name = "TRACK2D", default_value = "-")]
     pub input: PathBuf,
-    /// A camera document: K, lens, and the world the output is written in.
-    #[arg(long, value_name = "CAMERA.json", conflicts_with = "focal")]
-    pub camera: Option<PathBuf>,
-    /// Focal length in pixels (principal point at the image centre).
-    #[arg(long, value_name = "PX")]
-    pub focal: Option<f64>,
+    #[command(flatten)]
+    pub subject: SubjectArgs,
     /// Which camera of the track (by name), when it has several.
     #[arg(long, value_name = "NAME")]
     pub view: Option<String>,
-    /// A motion file (BVH, or ASF) whose skeleton maps onto vbhas16: its
-    /// bone lengths are the subject's.
-    #[arg(long, value_name = "FILE")]
-    pub skeleton: Option<PathBuf>,
-    /// The skeleton file's length unit, overriding inference.
-    #[arg(long, value_name = "UNIT", requires = "skeleton")]
-    pub unit: Option<Unit>,
-    /// Subject height in metres for the default vbhas16 skeleton.
-    #[arg(
-        long,
-        value_name = "M",
-        default_value_t = 1.75,
-        conflicts_with = "skeleton"
-    )]
-    pub height: f64,
-    /// book (the book's frame-by-frame rule) or sequence (ours).
-    #[arg(long, value_name = "SOLVER", default_value = "sequence", value_parser = parse_solver)]
-    pub solver: Solver,
     /// The video frames (folder), for the book's brightness cue in frame 0.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
@@ -82,7 +60,38 @@ pub struct Args {
     pub log: Option<PathBuf>,
 }
 
-pub(crate) fn parse_solver(s: &str) -> Result<Solver, String> {
+/// The camera, the subject and the solver: what `vbhas recon` and `vbhas
+/// capture` both take.
+#[derive(clap::Args)]
+pub struct SubjectArgs {
+    /// A camera document: K, lens, and the world the output is written in.
+    #[arg(long, value_name = "CAMERA.json", conflicts_with = "focal")]
+    pub camera: Option<PathBuf>,
+    /// Focal length in pixels (principal point at the image centre);
+    /// without it or --camera, a 50° horizontal field of view.
+    #[arg(long, value_name = "PX")]
+    pub focal: Option<f64>,
+    /// A motion file (BVH, or ASF) whose skeleton maps onto vbhas16: its
+    /// bone lengths are the subject's.
+    #[arg(long, value_name = "FILE")]
+    pub skeleton: Option<PathBuf>,
+    /// The skeleton file's length unit, overriding inference.
+    #[arg(long, value_name = "UNIT", requires = "skeleton")]
+    pub unit: Option<Unit>,
+    /// Subject height in metres for the default vbhas16 skeleton.
+    #[arg(
+        long,
+        value_name = "M",
+        default_value_t = 1.75,
+        conflicts_with = "skeleton"
+    )]
+    pub height: f64,
+    /// book (the book's frame-by-frame rule) or sequence (ours).
+    #[arg(long, value_name = "SOLVER", default_value = "sequence", value_parser = parse_solver)]
+    pub solver: Solver,
+}
+
+fn parse_solver(s: &str) -> Result<Solver, String> {
     match s {
         "book" => Ok(Solver::Book),
         "sequence" => Ok(Solver::Sequence),
@@ -93,15 +102,21 @@ pub(crate) fn parse_solver(s: &str) -> Result<Solver, String> {
 /// The subject's model: `--skeleton` retargeted onto vbhas16, or the
 /// default skeleton of `--height`.
 fn body_model(args: &Args) -> anyhow::Result<(Skeleton, BodyModel)> {
-    let skeleton: Skeleton = match &args.skeleton {
-        None => vbhas16_skeleton(args.height, Unit::M)?,
+    let skeleton: Skeleton = match &args.subject.skeleton {
+        None => vbhas16_skeleton(args.subject.height, Unit::M)?,
         Some(path) => {
             let source = if has_extension(path, "asf") {
                 read_asf(path)?
-                    .skeleton(args.unit)
+                    .skeleton(args.subject.unit)
                     .map_err(|e| e.in_file(path))?
             } else {
-                read_bvh(path, BvhReadOptions { unit: args.unit })?.skeleton
+                read_bvh(
+                    path,
+                    BvhReadOptions {
+                        unit: args.subject.unit,
+                    },
+                )?
+                .skeleton
             };
             let rest = Motion::zeros(source, 1.0 / 30.0, 1);
             retarget_vbhas16(&rest, None)
@@ -117,7 +132,7 @@ fn body_model(args: &Args) -> anyhow::Result<(Skeleton, BodyModel)> {
 /// The camera: a document, or `--focal` / the 50° fallback with the
 /// default world (spec 02 §1.2: `(Xw, Yw, Zw) = (Xc, −Yc, −Zc)`).
 fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
-    if let Some(path) = &args.camera {
+    if let Some(path) = &args.subject.camera {
         let doc = CameraDocument::from_json(&read_file(path)?).map_err(|e| e.in_file(path))?;
         return Ok(View {
             camera: doc.camera().map_err(|e| e.in_file(path))?,
@@ -127,7 +142,7 @@ fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
     let size = track_size.ok_or_else(|| {
         anyhow::anyhow!("the track has no image_size, which --focal and the fallback need for the principal point; give --camera")
     })?;
-    let f = match args.focal {
+    let f = match args.subject.focal {
         Some(f) if f.is_finite() && f > 0.0 => f,
         Some(f) => {
             return Err(usage(format!(
@@ -210,8 +225,15 @@ pub(crate) fn lift(args: &Args, track: &Track2d, name: &str) -> anyhow::Result<L
         Some(dir) => Some(first_image(dir, track, track_size.or(view.image_size))?),
         None => None,
     };
-    let rec = reconstruct(args.solver, &obs, &view, &model, image.as_ref(), &params)
-        .with_context(|| name.to_string())?;
+    let rec = reconstruct(
+        args.subject.solver,
+        &obs,
+        &view,
+        &model,
+        image.as_ref(),
+        &params,
+    )
+    .with_context(|| name.to_string())?;
     msg::info(format_args!(
         "recon: {} frames, reprojection {:.2} px rms, {} decisions logged",
         rec.camera_points.len(),
