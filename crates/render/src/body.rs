@@ -12,24 +12,7 @@ use glam::{DQuat, DVec3};
 use vbhas_motion::{fk_into, JointMap, LocalTransform, Motion, WorldTransform};
 
 /// Indices into [`VBHAS16_JOINTS`].
-pub(crate) mod j {
-    pub const ROOT: usize = 0;
-    pub const L_HIP: usize = 1;
-    pub const R_HIP: usize = 2;
-    pub const CHEST: usize = 3;
-    pub const L_KNEE: usize = 4;
-    pub const R_KNEE: usize = 5;
-    pub const NECK: usize = 6;
-    pub const L_SHOULDER: usize = 7;
-    pub const R_SHOULDER: usize = 8;
-    pub const L_ANKLE: usize = 9;
-    pub const R_ANKLE: usize = 10;
-    pub const HEAD: usize = 11;
-    pub const L_ELBOW: usize = 12;
-    pub const R_ELBOW: usize = 13;
-    pub const L_WRIST: usize = 14;
-    pub const R_WRIST: usize = 15;
-}
+pub(crate) use vbhas_motion::v16 as j;
 
 /// The height the part sizes below are given for (spec 02 §1.3's default
 /// subject), metres.

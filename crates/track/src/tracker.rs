@@ -21,26 +21,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::{HashMap, VecDeque};
 use vbhas_motion::{pixel_in_image, Corrections, Labels, Track2d, VBHAS16_JOINTS};
 
-/// Indices of [`VBHAS16_JOINTS`].
-mod j {
-    pub const ROOT: usize = 0;
-    pub const L_HIP: usize = 1;
-    pub const R_HIP: usize = 2;
-    pub const CHEST: usize = 3;
-    pub const L_KNEE: usize = 4;
-    pub const R_KNEE: usize = 5;
-    pub const NECK: usize = 6;
-    pub const L_SHOULDER: usize = 7;
-    pub const R_SHOULDER: usize = 8;
-    pub const L_ANKLE: usize = 9;
-    pub const R_ANKLE: usize = 10;
-    pub const HEAD: usize = 11;
-    pub const L_ELBOW: usize = 12;
-    pub const R_ELBOW: usize = 13;
-    pub const L_WRIST: usize = 14;
-    pub const R_WRIST: usize = 15;
-}
-use j::*;
+use vbhas_motion::v16::*;
 
 /// What kind of block a bone is: it sets the search.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
