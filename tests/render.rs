@@ -416,6 +416,66 @@ fn follow_keeps_the_path_in_view() {
     assert_eq!(names, ["cam0", "cam1"]);
 }
 
+/// --follow reads an AMC motion through --asf: the camera that frames CMU
+/// 01_01 from its AMC is the one that frames the BVH conversion of the same
+/// take (the same root path), and an AMC without --asf is refused.
+#[test]
+fn follow_reads_amc_with_its_asf() {
+    let dir = scratch();
+    let follow = |name: &str, motion: &str, extra: &[&str]| {
+        let mut args = vec![
+            "--eye",
+            "0,1.3,4",
+            "--look-at",
+            "0,1.1,0",
+            "--follow",
+            "root",
+        ];
+        args.push(motion);
+        args.extend_from_slice(extra);
+        let path = camera(dir.path(), name, &args);
+        read(&path, CameraDocument::from_json).camera().unwrap()
+    };
+    let amc = fixture("cmu-misc/01_01.amc");
+    let asf = fixture("cmu-misc/01.asf");
+    let bvh = fixture("cmu-misc/01_01.bvh");
+    let from_amc = follow(
+        "amc.json",
+        amc.to_str().unwrap(),
+        &["--asf", asf.to_str().unwrap()],
+    );
+    let from_bvh = follow("bvh.json", bvh.to_str().unwrap(), &[]);
+    // Both aim at the centre of the same root path along the same view
+    // direction; how far each stands back depends on the subject's height,
+    // which the BVH conversion reads shorter (it drops the thorax bones).
+    let centre = vbhas_eval::camera_centre;
+    let turn =
+        vbhas_eval::rotation_angle_between(&from_amc.pose.rotation(), &from_bvh.pose.rotation());
+    assert!(turn < 1e-3, "view directions {turn} rad apart");
+    let axis = from_bvh.pose.rotation().row(2).transpose();
+    let off_axis = (centre(&from_amc) - centre(&from_bvh)).cross(&axis).norm();
+    assert!(
+        off_axis < 0.01,
+        "camera centres {off_axis} m off the shared view axis"
+    );
+    // --follow stood the camera back from its 4 m eye to fit the jumps.
+    assert!(centre(&from_amc).z > 4.0, "{}", centre(&from_amc));
+    vbhas()
+        .arg("camera")
+        .args([
+            "--eye",
+            "0,1.3,4",
+            "--look-at",
+            "0,1.1,0",
+            "--follow",
+            "root",
+        ])
+        .arg(&amc)
+        .assert()
+        .code(2)
+        .stderr(predicates::str::contains("--asf"));
+}
+
 /// overlay draws onto every frame; counts and sizes must match.
 #[test]
 fn overlay_draws_and_checks_its_inputs() {

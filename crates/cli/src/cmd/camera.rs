@@ -56,6 +56,9 @@ pub struct Args {
     /// inference from its rest height.
     #[arg(long, value_name = "UNIT", requires = "follow")]
     pub unit: Option<Unit>,
+    /// The ASF skeleton of an AMC --follow motion.
+    #[arg(long, value_name = "FILE.asf", requires = "follow")]
+    pub asf: Option<PathBuf>,
     /// Output file (written atomically); stdout when absent or `-`.
     #[arg(short, long, value_name = "PATH")]
     pub output: Option<PathBuf>,
@@ -101,12 +104,13 @@ fn parse_dist(s: &str) -> Result<Distortion, String> {
 fn follow_path(
     joint: &str,
     motion_path: &str,
+    asf: Option<&std::path::Path>,
     unit: Option<Unit>,
 ) -> anyhow::Result<(Vec<DVec3>, f64)> {
     let input = Input::from_arg(std::path::Path::new(motion_path));
     let motion = MotionSource {
         input: &input,
-        asf: None,
+        asf,
         unit,
     }
     .read()?;
@@ -141,7 +145,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let distortion = args.dist.unwrap_or(Distortion::NONE);
     let follow = match args.follow.as_slice() {
         [] => None,
-        [joint, motion] => Some(follow_path(joint, motion, args.unit)?),
+        [joint, motion] => Some(follow_path(joint, motion, args.asf.as_deref(), args.unit)?),
         _ => return Err(usage("--follow takes JOINT MOTION")),
     };
     let mut docs = Vec::new();
