@@ -68,6 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         json: false,
         threshold: None,
     };
+    // recon's input is the track in memory; `input` names nothing it reads.
     let recon_args = super::recon::Args {
         input: args.frames.clone(),
         subject: args.subject,
