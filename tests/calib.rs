@@ -1107,33 +1107,8 @@ fn calib_pose_on_rendered_frames_recovers_the_camera() {
     // distance (exact pixels: to rounding).
     let dir = scratch();
     let bvh = fixture("cmu-misc/131_01.bvh");
-    let cam = dir.path().join("cam.json");
-    vbhas()
-        .args([
-            "camera",
-            "--fov-deg",
-            "50",
-            "--size",
-            "640x480",
-            "--eye",
-            "0.8,1.4,3.8",
-        ])
-        .args(["--look-at", "0,1.0,0", "--follow", "root"])
-        .arg(&bvh)
-        .arg("-o")
-        .arg(&cam)
-        .assert()
-        .success();
-    let frames = dir.path().join("frames");
-    vbhas()
-        .arg("render")
-        .arg(&bvh)
-        .args(["--camera"])
-        .arg(&cam)
-        .args(["--fps", "1", "--out"])
-        .arg(&frames)
-        .assert()
-        .success();
+    let (frames, _) =
+        util::render_following(dir.path(), &bvh, "0.8,1.4,3.8", "0,1.0,0", &["--fps", "1"]);
     let truth_cam = CameraDocument::from_json(&std::fs::read(frames.join("camera.json")).unwrap())
         .unwrap()
         .camera()

@@ -12,7 +12,7 @@ mod util;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use util::{fixture, scratch, vbhas};
+use util::{fixture, render_following, scratch, vbhas};
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::{read_bvh, BvhReadOptions, Labels, Points3d, Track2d};
 
@@ -23,28 +23,26 @@ fn clip() -> &'static (tempfile::TempDir, PathBuf, PathBuf) {
     static CLIP_DIR: OnceLock<(tempfile::TempDir, PathBuf, PathBuf)> = OnceLock::new();
     CLIP_DIR.get_or_init(|| {
         let dir = scratch();
-        let cam = dir.path().join("cam.json");
-        vbhas()
-            .args(["camera", "--eye", "0,1.3,4", "--look-at", "0,1.1,0"])
-            .arg("--follow")
-            .arg("root")
-            .arg(fixture(CLIP))
-            .arg("-o")
-            .arg(&cam)
-            .assert()
-            .success();
-        let frames = dir.path().join("frames");
-        vbhas()
-            .arg("render")
-            .arg(fixture(CLIP))
-            .arg("--camera")
-            .arg(&cam)
-            .arg("--out")
-            .arg(&frames)
-            .args(["--fps", "30", "--frames", "0:45", "--look", "natural"])
-            .args(["--background", "clutter", "--noise", "2", "--seed", "1"])
-            .assert()
-            .success();
+        let (frames, cam) = render_following(
+            dir.path(),
+            &fixture(CLIP),
+            "0,1.3,4",
+            "0,1.1,0",
+            &[
+                "--fps",
+                "30",
+                "--frames",
+                "0:45",
+                "--look",
+                "natural",
+                "--background",
+                "clutter",
+                "--noise",
+                "2",
+                "--seed",
+                "1",
+            ],
+        );
         (dir, frames, cam)
     })
 }

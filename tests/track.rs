@@ -14,7 +14,7 @@ mod util;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use util::{fixture, scratch, vbhas};
+use util::{fixture, render_following, scratch, vbhas};
 use vbhas_eval::{eval_2d, Eval2dParams};
 use vbhas_motion::{Correction, Corrections, JointState, Labels, Track2d, VBHAS16_JOINTS};
 
@@ -26,34 +26,26 @@ fn clip() -> &'static (tempfile::TempDir, PathBuf) {
     static CLIP_DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     CLIP_DIR.get_or_init(|| {
         let dir = scratch();
-        let cam = dir.path().join("cam.json");
-        vbhas()
-            .args(["camera", "--fov-deg", "50", "--size", "640x480"])
-            .args([
-                "--eye",
-                "0,1.3,4",
-                "--look-at",
-                "0,1.1,0",
-                "--follow",
-                "root",
-            ])
-            .arg(fixture(CLIP))
-            .arg("-o")
-            .arg(&cam)
-            .assert()
-            .success();
-        let frames = dir.path().join("frames");
-        vbhas()
-            .arg("render")
-            .arg(fixture(CLIP))
-            .arg("--camera")
-            .arg(&cam)
-            .arg("--out")
-            .arg(&frames)
-            .args(["--fps", "30", "--frames", FRAMES, "--look", "natural"])
-            .args(["--background", "clutter", "--noise", "2", "--seed", "1"])
-            .assert()
-            .success();
+        let (frames, _) = render_following(
+            dir.path(),
+            &fixture(CLIP),
+            "0,1.3,4",
+            "0,1.1,0",
+            &[
+                "--fps",
+                "30",
+                "--frames",
+                FRAMES,
+                "--look",
+                "natural",
+                "--background",
+                "clutter",
+                "--noise",
+                "2",
+                "--seed",
+                "1",
+            ],
+        );
         (dir, frames)
     })
 }

@@ -55,3 +55,38 @@ pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
         .collect();
     (header, rows)
 }
+
+/// A rendered clip: `vbhas camera` at `eye` looking at `look_at`, standing
+/// back until `motion`'s root path stays in view (`--follow root`; 640×480,
+/// 50° by default), then `vbhas render` of `motion` through it with
+/// `render_args`, into `dir`. Returns the frames folder and the camera file.
+#[allow(dead_code)] // Only the test binaries that render use it.
+pub fn render_following(
+    dir: &Path,
+    motion: &Path,
+    eye: &str,
+    look_at: &str,
+    render_args: &[&str],
+) -> (PathBuf, PathBuf) {
+    let cam = dir.join("cam.json");
+    vbhas()
+        .args(["camera", "--eye", eye, "--look-at", look_at])
+        .args(["--follow", "root"])
+        .arg(motion)
+        .arg("-o")
+        .arg(&cam)
+        .assert()
+        .success();
+    let frames = dir.join("frames");
+    vbhas()
+        .arg("render")
+        .arg(motion)
+        .arg("--camera")
+        .arg(&cam)
+        .arg("--out")
+        .arg(&frames)
+        .args(render_args)
+        .assert()
+        .success();
+    (frames, cam)
+}
