@@ -11,7 +11,8 @@ use anyhow::Context;
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use vbhas_motion::{
-    parse_bvh, read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion, MotionError, Unit,
+    parse_bvh, read_asf, read_asf_amc, read_bvh, retarget_vbhas16, AsfReadOptions, BvhReadOptions,
+    JointMap, Motion, MotionError, Skeleton, Unit,
 };
 
 /// Where a primary input comes from.
@@ -194,6 +195,32 @@ impl MotionSource<'_> {
             ));
         }
     }
+}
+
+/// The vbhas16 skeleton of a subject file (a BVH, or an ASF): its skeleton
+/// retargeted onto vbhas16 by joint names, through the `joint_map` document
+/// when given, else the detected naming. Retargeting takes only rest
+/// distances, so one rest frame serves.
+pub fn vbhas16_skeleton_of(
+    path: &Path,
+    unit: Option<Unit>,
+    joint_map: Option<&Path>,
+) -> anyhow::Result<Skeleton> {
+    let source = if has_extension(path, "asf") {
+        read_asf(path)?
+            .skeleton(unit)
+            .map_err(|e| e.in_file(path))?
+    } else {
+        read_bvh(path, BvhReadOptions { unit })?.skeleton
+    };
+    let map = match joint_map {
+        Some(m) => Some(JointMap::read(&source, m)?),
+        None => None,
+    };
+    let rest = Motion::zeros(source, 1.0 / 30.0, 1);
+    Ok(retarget_vbhas16(&rest, map.as_ref())
+        .map_err(|e| e.in_file(path))?
+        .skeleton)
 }
 
 /// Reads a secondary input file (a document, a point list), naming it in the

@@ -3,12 +3,12 @@
 //! fitting the skeleton's rotations to the positions (spec 02 §3.12).
 
 use super::{parse_fps, usage, FrameRange, MotionInput};
-use crate::io::{has_extension, read_file_or_stdin, Input, Output};
+use crate::io::{has_extension, read_file_or_stdin, vbhas16_skeleton_of, Input, Output};
 use crate::msg;
 use std::path::{Path, PathBuf};
 use vbhas_motion::{
-    bvh_bytes, fit_vbhas16_report, gltf_bytes, read_bvh, retarget_vbhas16, vbhas16_skeleton,
-    BvhReadOptions, GltfFormat, JointMap, Motion, MotionError, Points3d, Skeleton, Unit,
+    bvh_bytes, fit_vbhas16_report, gltf_bytes, retarget_vbhas16, vbhas16_skeleton, GltfFormat,
+    JointMap, Motion, MotionError, Points3d, Skeleton, Unit,
 };
 
 /// Convert a motion to BVH, glTF, points3d JSON or CSV.
@@ -217,19 +217,7 @@ fn fit_skeleton(args: &Args) -> anyhow::Result<Skeleton> {
         let height = args.height.unwrap_or_default();
         return Ok(vbhas16_skeleton(height, Unit::Cm)?);
     };
-    let options = BvhReadOptions {
-        unit: args.input.unit,
-    };
-    let motion = read_bvh(path, options)?;
-    let map = match &args.joint_map {
-        Some(map) => Some(JointMap::read(&motion.skeleton, map)?),
-        None => None,
-    };
-    // The skeleton is all that is needed: one frame retargets it.
-    let first = motion.slice(0, 1).map_err(|e| e.in_file(path))?;
-    Ok(retarget_vbhas16(&first, map.as_ref())
-        .map_err(|e| e.in_file(path))?
-        .skeleton)
+    vbhas16_skeleton_of(path, args.input.unit, args.joint_map.as_deref())
 }
 
 /// Reads a points3d document and fits `skeleton` to its vbhas16 joints,

@@ -2,15 +2,12 @@
 //! §2.1.3; spec 02 §3.10–3.11), by the book's solver or the sequence solver.
 
 use crate::cmd::usage;
-use crate::io::{has_extension, read_file, read_file_or_stdin, Output};
+use crate::io::{has_extension, read_file, read_file_or_stdin, vbhas16_skeleton_of, Output};
 use crate::msg;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use vbhas_motion::camera::CameraDocument;
-use vbhas_motion::{
-    bvh_bytes, fit_vbhas16_report, read_asf, read_bvh, retarget_vbhas16, vbhas16_skeleton,
-    BvhReadOptions, Motion, Skeleton, Track2d, Unit,
-};
+use vbhas_motion::{bvh_bytes, fit_vbhas16_report, vbhas16_skeleton, Skeleton, Track2d, Unit};
 use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
 
 /// Lifts a 2D joint track to 3D joint positions.
@@ -104,26 +101,8 @@ fn parse_solver(s: &str) -> Result<Solver, String> {
 fn body_model(args: &Args) -> anyhow::Result<(Skeleton, BodyModel)> {
     let skeleton: Skeleton = match &args.subject.skeleton {
         None => vbhas16_skeleton(args.subject.height, Unit::M)?,
-        Some(path) => {
-            let source = if has_extension(path, "asf") {
-                read_asf(path)?
-                    .skeleton(args.subject.unit)
-                    .map_err(|e| e.in_file(path))?
-            } else {
-                read_bvh(
-                    path,
-                    BvhReadOptions {
-                        unit: args.subject.unit,
-                    },
-                )?
-                .skeleton
-            };
-            let rest = Motion::zeros(source, 1.0 / 30.0, 1);
-            retarget_vbhas16(&rest, None)
-                .map_err(|e| e.in_file(path))
-                .with_context(|| format!("{}: --skeleton", path.display()))?
-                .skeleton
-        }
+        Some(path) => vbhas16_skeleton_of(path, args.subject.unit, None)
+            .with_context(|| format!("{}: --skeleton", path.display()))?,
     };
     let model = BodyModel::from_skeleton(&skeleton)?;
     Ok((skeleton, model))
