@@ -80,9 +80,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         points: args.points,
         log: args.log,
     };
+    let recon_params = super::recon::recon_params(&recon_args)?;
     let (tracked, _) = super::track::track(&track_args)?;
     let lifted = super::recon::lift(
         &recon_args,
+        &recon_params,
         &tracked.track2d,
         &format!("the track of {}", args.frames.display()),
     )?;

@@ -177,7 +177,7 @@ pub(crate) struct Lifted {
     log: Option<String>,
 }
 
-fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
+pub(crate) fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
     Ok(match &args.params {
         None => ReconParams::default(),
         Some(path) => serde_json::from_slice(&read_file(path)?)
@@ -187,8 +187,12 @@ fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
 
 /// Lifts `track` (read from `name`) to 3D and fits the skeleton, as `args`
 /// say; writes nothing. `vbhas capture` runs it on its own track.
-pub(crate) fn lift(args: &Args, track: &Track2d, name: &str) -> anyhow::Result<Lifted> {
-    let params = recon_params(args)?;
+pub(crate) fn lift(
+    args: &Args,
+    params: &ReconParams,
+    track: &Track2d,
+    name: &str,
+) -> anyhow::Result<Lifted> {
     let points_out = args
         .output
         .as_deref()
@@ -210,7 +214,7 @@ pub(crate) fn lift(args: &Args, track: &Track2d, name: &str) -> anyhow::Result<L
         &view,
         &model,
         image.as_ref(),
-        &params,
+        params,
     )
     .with_context(|| name.to_string())?;
     msg::info(format_args!(
@@ -267,10 +271,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         text.push('\n');
         return Output::Stdout.write(text.as_bytes());
     }
-    recon_params(&args)?;
+    let params = recon_params(&args)?;
     let name = args.input.display().to_string();
     let bytes = read_file_or_stdin(&args.input, "track2d")?;
     let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
-    let lifted = lift(&args, &track, &name)?;
+    let lifted = lift(&args, &params, &track, &name)?;
     write(&args, &lifted)
 }
