@@ -215,6 +215,17 @@ fn calib_tsai_on_the_bailus_target_beats_the_peer() {
         let mean = report["mean_px"].as_f64().unwrap();
         assert!(mean <= peer_px, "{side}: mean {mean} px > peer {peer_px}");
         assert!(report["rms_px"].as_f64().unwrap() < 2.0, "{report}");
+        // How well 26 points determine f: a standard error, not a guess.
+        let (f, sd_f) = (
+            report["f_mm"].as_f64().unwrap(),
+            report["std_errors"]["f_mm"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "{side}: f {f:.4} ± {sd_f:.4} mm, std_errors {}",
+            report["std_errors"]
+        );
+        assert!(sd_f > 0.0 && sd_f < 0.05 * f, "{side}: σ_f {sd_f} of f {f}");
+        assert!(stderr.contains("standard errors: f "), "{stderr}");
         let stages: Vec<&str> = report["stages"]
             .as_array()
             .unwrap()

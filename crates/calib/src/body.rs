@@ -205,12 +205,9 @@ fn refine(
     let mut f_rel_std = 0.0;
     if free_f {
         let (_, j) = eval(&p)?;
-        let dof = m.saturating_sub(p.len()).max(1) as f64;
-        let variance = report.cost / dof;
-        f_rel_std = match (j.transpose() * &j).try_inverse() {
-            Some(cov) => (variance * cov[(0, 0)]).max(0.0).sqrt() / p[0].abs(),
-            None => f64::INFINITY,
-        };
+        f_rel_std = lm::covariance(&j, report.cost).map_or(f64::INFINITY, |cov| {
+            cov[(0, 0)].max(0.0).sqrt() / p[0].abs()
+        });
     }
     Some((unpack(&p), report, f_rel_std))
 }

@@ -87,7 +87,7 @@ pub use stereo::{
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{
     calibrate_tsai, parse_tsai_points, tsai_errors, Planarity, TsaiErrors, TsaiObjective,
-    TsaiOptions, TsaiPoints, TsaiResult, TsaiStage,
+    TsaiOptions, TsaiPoints, TsaiResult, TsaiStage, TsaiStdErrors,
 };
 pub use vbhas_motion::camera::{
     d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,

@@ -171,6 +171,22 @@ where
     Some(j)
 }
 
+/// The covariance of least-squares parameters at a minimum,
+/// `σ̂²·(JᵀJ)⁻¹` with `σ̂² = cost / (m − n)` the residual variance (`cost`
+/// the sum of squared residuals of the `m × n` Jacobian `j`): the
+/// standard errors a calibration reports beside its estimates. `None` when
+/// `JᵀJ` is singular (a parameter the data do not determine) or there are
+/// no more residuals than parameters.
+pub fn covariance(j: &DMatrix<f64>, cost: f64) -> Option<DMatrix<f64>> {
+    let (m, n) = j.shape();
+    if m <= n {
+        return None;
+    }
+    let variance = cost / (m - n) as f64;
+    let cov = (j.transpose() * j).try_inverse()? * variance;
+    cov.iter().all(|v| v.is_finite()).then_some(cov)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

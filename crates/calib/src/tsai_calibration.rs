@@ -120,6 +120,33 @@ pub struct TsaiStage {
     pub cost: f64,
     /// Levenberg–Marquardt iterations (0 for `linear`).
     pub iterations: usize,
+    /// Standard errors of the stage's estimates; `None` for `linear` and
+    /// where the data do not determine the free parameters.
+    pub std_errors: Option<TsaiStdErrors>,
+}
+
+/// Standard errors of a nonlinear stage's estimates: `σ̂²·(JᵀJ)⁻¹` at its
+/// minimum (σ̂² from the residuals, so target and image noise both count),
+/// propagated to these parameters. A parameter the stage held fixed has
+/// none. They tell a user how well the points determine the camera: one
+/// plane seen from afar leaves `f` and `T_z` nearly interchangeable, and
+/// no estimator does better than these figures on such data.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TsaiStdErrors {
+    /// Of `f`, mm.
+    pub f: Option<f64>,
+    /// Of `κ1`, mm⁻².
+    pub kappa1: Option<f64>,
+    /// Of `C_x`, px.
+    pub cx: Option<f64>,
+    /// Of `C_y`, px.
+    pub cy: Option<f64>,
+    /// Of `s_x`.
+    pub sx: Option<f64>,
+    /// Of `R_x`, `R_y`, `R_z`, radians.
+    pub rpy: [Option<f64>; 3],
+    /// Of `T_x`, `T_y`, `T_z`, mm (in the target's frame as given).
+    pub t: [Option<f64>; 3],
 }
 
 /// Willson's error statistics (spec §10.1, `cal_eval.c`) of a camera on
@@ -154,6 +181,9 @@ pub struct TsaiResult {
     pub world_offset: Vector3<f64>,
     /// Error statistics of [`TsaiResult::camera`].
     pub errors: TsaiErrors,
+    /// Standard errors of [`TsaiResult::camera`]'s parameters (those of
+    /// the last stage).
+    pub std_errors: Option<TsaiStdErrors>,
     /// Distorted reprojection error of each point, px.
     pub residuals_px: Vec<f64>,
     /// Iterations of all nonlinear stages together.
@@ -321,6 +351,7 @@ fn stage(
     world: &[Vector3<f64>],
     image: &[[f64; 2]],
     scales: &[f64; NPARAM],
+    delta: Vector3<f64>,
     options: &LmOptions,
 ) -> Result<(TsaiStage, bool)> {
     let base = pack(start);
@@ -386,12 +417,39 @@ fn stage(
             camera.f / width
         )));
     }
+    // The reported parameters as functions of the free ones, with the
+    // offset undone (T = T′ + R·Δ), so the covariance carries over through
+    // this map's Jacobian.
+    let reported = |x: &DVector<f64>, out: &mut [f64]| {
+        let c = full(x);
+        let t = c.pose.t + c.pose.rotation() * delta;
+        let [rx, ry, rz] = c.rpy();
+        out.copy_from_slice(&[c.f, c.kappa1, c.cx, c.cy, c.sx, rx, ry, rz, t.x, t.y, t.z]);
+        true
+    };
+    let std_errors = lm::central_jacobian(&x, &steps, m, residual)
+        .and_then(|j| lm::covariance(&j, report.cost))
+        .and_then(|cov| {
+            let g = lm::central_jacobian(&x, &steps, NPARAM, reported)?;
+            let var = (&g * cov * g.transpose()).diagonal();
+            let sd = |i: usize| (var[i] > 0.0).then(|| var[i].sqrt());
+            Some(TsaiStdErrors {
+                f: sd(0),
+                kappa1: sd(1),
+                cx: sd(2),
+                cy: sd(3),
+                sx: sd(4),
+                rpy: [sd(5), sd(6), sd(7)],
+                t: [sd(8), sd(9), sd(10)],
+            })
+        });
     Ok((
         TsaiStage {
             name,
             camera,
             cost: report.cost,
             iterations: report.iterations,
+            std_errors,
         },
         report.converged,
     ))
@@ -886,6 +944,7 @@ fn run(
             r.iter().map(|v| v * v).sum()
         },
         iterations: 0,
+        std_errors: None,
     }];
     let r_max = sensor_points(image, options)
         .iter()
@@ -936,6 +995,7 @@ fn run(
             world,
             image,
             &scales,
+            delta,
             &options.lm,
         )?;
         converged &= ok;
@@ -957,12 +1017,14 @@ fn run(
         s.camera.pose.t += s.camera.pose.rotation() * delta;
     }
     camera.pose.t += camera.pose.rotation() * delta;
+    let std_errors = stages.last().and_then(|s| s.std_errors);
     Ok(TsaiResult {
         camera,
         coplanar,
         stages,
         world_offset: delta,
         errors: TsaiErrors::default(),
+        std_errors,
         residuals_px: Vec::new(),
         iterations,
         converged,

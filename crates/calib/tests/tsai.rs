@@ -226,10 +226,21 @@ fn willson_noncoplanar_with_his_noise() {
 fn willson_coplanar_with_his_noise() {
     // One view of one plane tilted 30° separates f from T_z far less well
     // than a 3D target: over eight other seeds f erred by up to 0.5 % and
-    // T_z by up to 10 mm, so the bounds here are those, not item 3's.
+    // T_z by up to 10 mm, so the bounds here are those, not item 3's. The
+    // reported standard error of f is about 0.3 % on these points: no
+    // estimator meets item 3's 0.1 % here (see the test below for
+    // Willson's own coplanar camera).
     let truth = willson();
     let c = noisy_report(&[0.0], "coplanar, noisy");
     assert!(((c.f - truth.f) / truth.f).abs() < 1e-2, "f {}", c.f);
+    let (world, image) = target(&truth, &[0.0], 0.04, 0.02);
+    let r = calibrate_tsai(&world, &image, &options()).unwrap();
+    let sd = r.std_errors.expect("standard errors");
+    let sd_f = sd.f.unwrap() / truth.f;
+    eprintln!("coplanar, noisy: standard error of f {:.3} %", 100.0 * sd_f);
+    assert!((0.002..0.005).contains(&sd_f), "σ_f {sd_f}");
+    assert!((c.f - truth.f).abs() < 3.0 * sd.f.unwrap());
+    assert_eq!(sd.sx, None, "s_x is fixed for a plane");
     let dt = c.pose.t - truth.pose.t;
     assert!(
         dt.x.abs() < 1.0 && dt.y.abs() < 1.0 && dt.z.abs() < 20.0,
@@ -239,6 +250,94 @@ fn willson_coplanar_with_his_noise() {
         ((c.kappa1 - truth.kappa1) / truth.kappa1).abs() < 0.02,
         "κ1 {}",
         c.kappa1
+    );
+}
+
+/// Willson's own coplanar case (his `csyn.c`, `cc_generate_calibration_constants`
+/// and `generate_calibration_data`): f = 270 mm, κ1 = −6e-4 mm⁻²,
+/// T = (150, −75, 6600) mm, R = 20°/5°/88°, the Star-I sensor with its
+/// principal point (+4, +8) px off centre, and a 10 × 10 grid at 20 mm pitch
+/// from (10, 10) on Z = 0.
+fn willson_coplanar() -> (TsaiCamera, Vec<Vector3<f64>>) {
+    let r = Rotation3::from_euler_angles(20f64.to_radians(), 5f64.to_radians(), 88f64.to_radians());
+    let camera = TsaiCamera {
+        f: 270.0,
+        pose: Pose::from_rotation(r.matrix(), Vector3::new(150.0, -75.0, 6600.0)),
+        ..willson()
+    };
+    let grid = (0..100)
+        .map(|k| {
+            Vector3::new(
+                10.0 + 20.0 * (k / 10) as f64,
+                10.0 + 20.0 * (k % 10) as f64,
+                0.0,
+            )
+        })
+        .collect();
+    (camera, grid)
+}
+
+#[test]
+fn willson_coplanar_case_noise_free_recovers_every_parameter() {
+    let (truth, world) = willson_coplanar();
+    let image: Vec<_> = world
+        .iter()
+        .map(|x| truth.project(x).unwrap().unwrap())
+        .collect();
+    let r = calibrate_tsai(&world, &image, &options()).unwrap();
+    assert!(r.coplanar && r.converged);
+    assert_exact(&r.camera, &truth, "Willson's coplanar case, noise-free");
+}
+
+/// Item 3 asks f within 0.1 % and T within 1 mm on Willson's coplanar case
+/// with his noise. His 190 mm plane seen 6.6 m away through a 270 mm lens
+/// is nearly orthographic, so f and T_z trade against each other: the
+/// standard error of f is about 5 % (the Cramér–Rao bound at the truth,
+/// computed once from the projection's Jacobian, is 5.19 %; 3.1 % even with
+/// C_x, C_y known), and no unbiased estimator meets the target. What is
+/// asserted instead: over 16 noise draws the errors are as large as the
+/// reported standard errors say, no larger, so the calibration is as good
+/// as the data allow and says how good that is.
+#[test]
+fn willson_coplanar_case_with_his_noise_is_as_good_as_the_data_allow() {
+    let (truth, world) = willson_coplanar();
+    let (mut z2_f, mut z2_tz, mut sd_f_mean) = (0.0, 0.0, 0.0);
+    let draws = 16;
+    for seed in 0..draws {
+        let mut noise = gauss(0xC0_91A4 + 7919 * seed);
+        let image: Vec<_> = world
+            .iter()
+            .map(|x| {
+                let xn = x + Vector3::new(noise(), noise(), noise()) * 0.04;
+                let [u, v] = truth.project(&xn).unwrap().unwrap();
+                [u + 0.02 * noise(), v + 0.02 * noise()]
+            })
+            .collect();
+        let r = calibrate_tsai(&world, &image, &options()).unwrap();
+        assert!(r.coplanar && r.converged);
+        let sd = r.std_errors.expect("standard errors");
+        let (sd_f, sd_tz) = (sd.f.unwrap(), sd.t[2].unwrap());
+        let (df, dtz) = (r.camera.f - truth.f, r.camera.pose.t.z - truth.pose.t.z);
+        eprintln!(
+            "draw {seed}: f {:+.3} % (σ {:.3} %), T_z {dtz:+.1} mm (σ {sd_tz:.1}), κ1 {:+.2} %",
+            100.0 * df / truth.f,
+            100.0 * sd_f / truth.f,
+            100.0 * (r.camera.kappa1 - truth.kappa1) / truth.kappa1
+        );
+        assert!(df.abs() < 4.0 * sd_f && dtz.abs() < 4.0 * sd_tz);
+        z2_f += (df / sd_f).powi(2) / draws as f64;
+        z2_tz += (dtz / sd_tz).powi(2) / draws as f64;
+        sd_f_mean += sd_f / truth.f / draws as f64;
+    }
+    let (z_f, z_tz) = (z2_f.sqrt(), z2_tz.sqrt());
+    eprintln!(
+        "Willson's coplanar case: mean σ_f {:.2} %, RMS error / σ: f {z_f:.2}, T_z {z_tz:.2}",
+        100.0 * sd_f_mean
+    );
+    assert!((0.5..1.6).contains(&z_f) && (0.5..1.6).contains(&z_tz));
+    assert!(
+        sd_f_mean > 0.03,
+        "σ_f {sd_f_mean}: the data determine f better than measured"
     );
 }
 

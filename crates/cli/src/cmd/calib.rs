@@ -571,6 +571,32 @@ struct TsaiStageReport {
     iterations: usize,
 }
 
+/// Standard errors of the `calib tsai` estimates (null where held fixed).
+#[derive(Serialize)]
+struct TsaiStdErrorsReport {
+    f_mm: Option<f64>,
+    kappa1: Option<f64>,
+    sx: Option<f64>,
+    cx: Option<f64>,
+    cy: Option<f64>,
+    r_deg: [Option<f64>; 3],
+    t_mm: [Option<f64>; 3],
+}
+
+impl From<&vbhas_calib::TsaiStdErrors> for TsaiStdErrorsReport {
+    fn from(e: &vbhas_calib::TsaiStdErrors) -> Self {
+        TsaiStdErrorsReport {
+            f_mm: e.f,
+            kappa1: e.kappa1,
+            sx: e.sx,
+            cx: e.cx,
+            cy: e.cy,
+            r_deg: e.rpy.map(|r| r.map(f64::to_degrees)),
+            t_mm: e.t,
+        }
+    }
+}
+
 /// The `--json` report of `calib tsai`; field names are part of the interface.
 #[derive(Serialize)]
 struct TsaiReport {
@@ -597,6 +623,9 @@ struct TsaiReport {
     normalised_error: f64,
     points: usize,
     world_offset_mm: [f64; 3],
+    /// How well the points determine each parameter; null when they do
+    /// not determine them at all.
+    std_errors: Option<TsaiStdErrorsReport>,
     flip_z: bool,
     stages: Vec<TsaiStageReport>,
     iterations: usize,
@@ -717,6 +746,18 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
             "  mean {:.4} px  rms {:.4} px  max {:.4} px  (undistorted mean {:.4} px, object {:.4} mm)",
             e.mean_px, e.rms_px, e.max_px, e.undistorted_mean_px, e.object_mean_mm
         );
+        if let Some(sd) = result.std_errors {
+            let show = |v: Option<f64>| v.map_or("fixed".to_string(), |v| format!("{v:.3e}"));
+            let _ = writeln!(
+                s,
+                "  standard errors: f {} mm  kappa1 {}  T {} {} {} mm",
+                show(sd.f),
+                show(sd.kappa1),
+                show(sd.t[0]),
+                show(sd.t[1]),
+                show(sd.t[2])
+            );
+        }
         let _ = writeln!(s, "  as Brown-Conrady k1 k2 k3: within {bc_worst:.3} px");
         let _ = std::io::stderr().write_all(s.as_bytes());
     }
@@ -745,6 +786,7 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
             normalised_error: e.normalised,
             points: world.len(),
             world_offset_mm: result.world_offset.into(),
+            std_errors: result.std_errors.as_ref().map(Into::into),
             flip_z: args.flip_z,
             stages: result.stages.iter().map(stage_report).collect(),
             iterations: result.iterations,
