@@ -20,7 +20,8 @@
 //!   from view pairs of a planar target, jointly refined
 //!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
 //!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
-//!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
+//!   [`rectification_map`] ([`rectify_pair`], [`remap_into`] for images),
+//!   [`triangulate_linear`] and [`triangulate`] (two or more cameras).
 //! - [`detect_chessboard`]: a chessboard's inner corners in an image
 //!   ([`read_gray`] decodes PNG or JPEG), sub-pixel and consistently
 //!   ordered, with [`BoardSize::model_points`] as the matching target.
@@ -80,9 +81,10 @@ pub use pose::{
 };
 pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
-    projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,
-    triangulate, triangulate_linear, view_poses, Rectification, RectificationMap, StereoOptions,
-    StereoResult, Triangulated, ViewPair,
+    projection_matrix, rectification_map, rectify, rectify_pair, rectify_point,
+    relative_pose_from_views, remap_into, triangulate, triangulate_linear, view_poses,
+    Rectification, RectificationMap, RectifiedPair, StereoOptions, StereoResult, Triangulated,
+    ViewPair,
 };
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{

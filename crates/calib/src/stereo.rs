@@ -16,11 +16,13 @@
 //! - [`rectify`] and [`rectification_map`]: Bouguet's rectification (each
 //!   camera turned by half the relative rotation, then both so that the
 //!   baseline is the x axis), one common `K`, and per-pixel source maps as
-//!   OpenCV's `initUndistortRectifyMap`.
-//! - [`triangulate_linear`] (eqs. 4-35, 4-36: the 4×3 least squares on the
-//!   projection matrices, by SVD) and [`triangulate`] (then eq. 4-37 by
-//!   Levenberg–Marquardt with the analytic Jacobian, on the observed,
-//!   distorted pixels).
+//!   OpenCV's `initUndistortRectifyMap`; [`rectify_pair`] for two cameras
+//!   of one world (the rectified cameras too) and [`remap_into`] to
+//!   resample an image through a map.
+//! - [`triangulate_linear`] (eqs. 4-35, 4-36: the 2N×3 least squares on
+//!   the projection matrices of N ≥ 2 cameras, by SVD) and [`triangulate`]
+//!   (then eq. 4-37 by Levenberg–Marquardt with the analytic Jacobian, on
+//!   the observed, distorted pixels of every camera).
 //!
 //! Frames: `right_from_left` maps left-camera coordinates to right-camera
 //! ones, `X_r = R·X_l + T`, in the unit of the target.
@@ -29,8 +31,9 @@ use crate::lm::{self, LmOptions};
 use crate::zhang::{check_view_points, pose_from_homography};
 use crate::{
     d_rotate_d_vector, homography, rotation_from_vector, skew_matrix, vector_from_rotation,
-    CalibError, Camera, CameraDocument, Intrinsics, Pose, Result,
+    CalibError, Camera, CameraDocument, Distortion, Intrinsics, Pose, Result,
 };
+use image::RgbImage;
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3x4, Vector3};
 
 /// Bouguet's initial relative pose: the per-component median of the
@@ -469,7 +472,7 @@ pub fn calibrate_stereo(
             let d = epipolar_distance(&fundamental, ideal(left, a)?, ideal(right, b)?);
             epi_sum += d;
             epi_max = epi_max.max(d);
-            let t = triangulate(&left_cam, &right_cam, *a, *b)?;
+            let t = triangulate(&[left_cam, right_cam], &[*a, *b])?;
             tri_sse += (t.point - board.transform(x)).norm_squared();
         }
     }
@@ -707,6 +710,82 @@ pub fn rectification_map(
     }
 }
 
+/// Writes into `dst` the image `src` resampled through `map` (bilinear,
+/// pixel centres at integer coordinates; black where the map points
+/// outside `src` or is NaN), as OpenCV's `remap` with `INTER_LINEAR` and a
+/// constant border.
+///
+/// # Errors
+/// [`CalibError::Invalid`] when `dst` is not the map's size.
+pub fn remap_into(src: &RgbImage, map: &RectificationMap, dst: &mut RgbImage) -> Result<()> {
+    if dst.dimensions() != (map.width, map.height) {
+        return Err(CalibError::invalid(format!(
+            "remap: the map is {}x{} px but the destination {}x{}",
+            map.width,
+            map.height,
+            dst.width(),
+            dst.height()
+        )));
+    }
+    let (w, h) = src.dimensions();
+    let (wmax, hmax) = ((w as f32) - 1.0, (h as f32) - 1.0);
+    for (i, px) in dst.pixels_mut().enumerate() {
+        let (x, y) = (map.map_x[i], map.map_y[i]);
+        // `!(a && b)` also catches NaN.
+        if !(x >= 0.0 && y >= 0.0 && x <= wmax && y <= hmax) {
+            *px = image::Rgb([0, 0, 0]);
+            continue;
+        }
+        let (x0, y0) = (x as u32, y as u32);
+        let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+        let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+        let (a, b) = (src.get_pixel(x0, y0).0, src.get_pixel(x1, y0).0);
+        let (c, d) = (src.get_pixel(x0, y1).0, src.get_pixel(x1, y1).0);
+        *px = image::Rgb(std::array::from_fn(|k| {
+            let top = f32::from(a[k]) + fx * (f32::from(b[k]) - f32::from(a[k]));
+            let bottom = f32::from(c[k]) + fx * (f32::from(d[k]) - f32::from(c[k]));
+            (top + fy * (bottom - top)).round().clamp(0.0, 255.0) as u8
+        }));
+    }
+    Ok(())
+}
+
+/// Two cameras of one world rectified ([`rectify_pair`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RectifiedPair {
+    /// The rectification of the pair.
+    pub rectification: Rectification,
+    /// The rectified left camera: common `K`, no distortion, turned by
+    /// `r_left`, in the same world.
+    pub left: Camera,
+    /// The rectified right camera.
+    pub right: Camera,
+}
+
+/// Rectifies two cameras posed in one world (as a `rig` holds them):
+/// their relative pose, [`rectify`], and the two rectified pinhole
+/// cameras, world→rectified `R = r·R_cam`, `t = r·t_cam`, so that points
+/// of the world project to the same row in both.
+///
+/// # Errors
+/// Those of [`rectify`].
+pub fn rectify_pair(left: &Camera, right: &Camera) -> Result<RectifiedPair> {
+    let (rl, rr) = (left.pose.rotation(), right.pose.rotation());
+    let rel_r = rr * rl.transpose();
+    let rel = Pose::from_rotation(&rel_r, right.pose.t - rel_r * left.pose.t);
+    let rect = rectify(&left.intrinsics, &right.intrinsics, &rel)?;
+    let turned = |c: &Camera, r: &Matrix3<f64>| Camera {
+        intrinsics: rect.k,
+        distortion: Distortion::NONE,
+        pose: Pose::from_rotation(&(r * c.pose.rotation()), r * c.pose.t),
+    };
+    Ok(RectifiedPair {
+        rectification: rect,
+        left: turned(left, &rect.r_left),
+        right: turned(right, &rect.r_right),
+    })
+}
+
 /// The projection matrix `K·[R | t]` of a camera (no distortion).
 pub fn projection_matrix(camera: &Camera) -> Matrix3x4<f64> {
     let mut rt = Matrix3x4::zeros();
@@ -716,30 +795,28 @@ pub fn projection_matrix(camera: &Camera) -> Matrix3x4<f64> {
     camera.intrinsics.k() * rt
 }
 
-/// The linear triangulation of eqs. 4-35, 4-36: each camera `c` with
-/// projection matrix `M^c` and undistorted pixel `(u_c, v_c)` gives two
-/// rows `(u_c·M^c_3 − M^c_1)·X = M^c_14 − u_c·M^c_34` (and with `v`); the
-/// 4×3 system is solved by SVD (an algebraic, not a geometric, least
-/// squares: E4.34).
+/// The linear triangulation of eqs. 4-35, 4-36, for any number of views:
+/// each camera `c` with projection matrix `M^c` and undistorted pixel
+/// `(u_c, v_c)` gives two rows `(u_c·M^c_3 − M^c_1)·X = M^c_14 −
+/// u_c·M^c_34` (and with `v`); the 2N×3 system is solved by SVD (an
+/// algebraic, not a geometric, least squares: E4.34). The book writes it
+/// for two cameras; more rows change nothing in the method.
 ///
 /// # Errors
+/// [`CalibError::TooFewViews`] for fewer than two views,
+/// [`CalibError::Invalid`] when the slices differ in length,
 /// [`CalibError::Degenerate`] when the rays are parallel (the system is
-/// singular), [`CalibError::NotFinite`] for a non-finite pixel.
+/// singular), [`CalibError::NotFinite`] for a non-finite pixel (indexed
+/// by view).
 pub fn triangulate_linear(
-    m1: &Matrix3x4<f64>,
-    m2: &Matrix3x4<f64>,
-    p1: [f64; 2],
-    p2: [f64; 2],
+    projections: &[Matrix3x4<f64>],
+    pixels: &[[f64; 2]],
 ) -> Result<Vector3<f64>> {
-    if !p1.iter().chain(&p2).all(|v| v.is_finite()) {
-        return Err(CalibError::NotFinite {
-            what: "triangulation pixel".into(),
-            index: 0,
-        });
-    }
-    let mut a = DMatrix::zeros(4, 3);
-    let mut b = DVector::zeros(4);
-    for (c, (m, p)) in [(m1, p1), (m2, p2)].into_iter().enumerate() {
+    check_views(projections.len(), pixels)?;
+    let n = pixels.len();
+    let mut a = DMatrix::zeros(2 * n, 3);
+    let mut b = DVector::zeros(2 * n);
+    for (c, (m, p)) in projections.iter().zip(pixels).enumerate() {
         for (k, coord) in p.iter().enumerate() {
             let row = 2 * c + k;
             for j in 0..3 {
@@ -751,86 +828,117 @@ pub fn triangulate_linear(
     let svd = a.svd(true, true);
     let s = &svd.singular_values;
     if s.min().is_nan() || s.min() <= 1e-12 * s.max() {
-        return Err(CalibError::degenerate("the two rays are parallel"));
+        return Err(CalibError::degenerate("the rays are parallel"));
     }
     let x = svd
         .solve(&b, 0.0)
-        .map_err(|_| CalibError::degenerate("the two rays are parallel"))?;
+        .map_err(|_| CalibError::degenerate("the rays are parallel"))?;
     Ok(Vector3::new(x[0], x[1], x[2]))
 }
 
+/// At least two views, one pixel per camera, all finite.
+fn check_views(cameras: usize, pixels: &[[f64; 2]]) -> Result<()> {
+    if cameras != pixels.len() {
+        return Err(CalibError::invalid(format!(
+            "triangulation: {cameras} cameras but {} pixels",
+            pixels.len()
+        )));
+    }
+    if cameras < 2 {
+        return Err(CalibError::TooFewViews {
+            method: "triangulation",
+            need: 2,
+            found: cameras,
+        });
+    }
+    if let Some(c) = pixels
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(CalibError::NotFinite {
+            what: "triangulation pixel of view".into(),
+            index: c,
+        });
+    }
+    Ok(())
+}
+
 /// A triangulated point.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Triangulated {
     /// The point in the cameras' world frame.
     pub point: Vector3<f64>,
     /// The linear (eq. 4-36) point it started from.
     pub linear: Vector3<f64>,
     /// Reprojection error in each camera, px (observed pixels).
-    pub residual_px: [f64; 2],
+    pub residual_px: Vec<f64>,
     /// The same for the linear point.
-    pub linear_residual_px: [f64; 2],
+    pub linear_residual_px: Vec<f64>,
     /// Levenberg–Marquardt iterations.
     pub iterations: usize,
 }
 
-fn reprojection(cams: [&Camera; 2], x: &Vector3<f64>, obs: [[f64; 2]; 2]) -> Option<[f64; 2]> {
-    let mut e = [0.0; 2];
-    for c in 0..2 {
-        let p = cams[c].project(x)?;
-        e[c] = (p[0] - obs[c][0]).hypot(p[1] - obs[c][1]);
+impl Triangulated {
+    /// RMS over the cameras of [`Triangulated::residual_px`], px.
+    pub fn rms_px(&self) -> f64 {
+        let n = self.residual_px.len().max(1) as f64;
+        (self.residual_px.iter().map(|e| e * e).sum::<f64>() / n).sqrt()
     }
-    Some(e)
 }
 
-/// Triangulates the observed (distorted) pixels `p1`, `p2` of two cameras
-/// in one world frame: linear from the undistorted pixels (eq. 4-36), then
-/// eq. 4-37's image distance minimised by Levenberg–Marquardt with the
-/// analytic 4×3 Jacobian (the book's Newton on eq. 4-38, E4.35) on the
-/// observed pixels through each camera's distortion.
+fn reprojection(cams: &[Camera], x: &Vector3<f64>, obs: &[[f64; 2]]) -> Option<Vec<f64>> {
+    cams.iter()
+        .zip(obs)
+        .map(|(c, o)| {
+            let p = c.project(x)?;
+            Some((p[0] - o[0]).hypot(p[1] - o[1]))
+        })
+        .collect()
+}
+
+/// Triangulates the observed (distorted) pixels `pixels[c]` of cameras
+/// `cameras[c]` (two or more, one world frame): linear from the undistorted
+/// pixels (eq. 4-36), then eq. 4-37's image distance, summed over the
+/// cameras, minimised by Levenberg–Marquardt with the analytic 2N×3
+/// Jacobian (the book's Newton on eq. 4-38, E4.35) on the observed pixels
+/// through each camera's distortion. The book's two-camera case is
+/// `triangulate(&[left, right], &[p_l, p_r])`.
 ///
 /// # Errors
 /// Those of [`triangulate_linear`]; [`CalibError::Degenerate`] when a
 /// pixel cannot be undistorted or the point is behind a camera.
-pub fn triangulate(c1: &Camera, c2: &Camera, p1: [f64; 2], p2: [f64; 2]) -> Result<Triangulated> {
-    let ideal = |c: &Camera, p: [f64; 2]| -> Result<[f64; 2]> {
-        if !(p[0].is_finite() && p[1].is_finite()) {
-            return Err(CalibError::NotFinite {
-                what: "triangulation pixel".into(),
-                index: 0,
-            });
-        }
+pub fn triangulate(cameras: &[Camera], pixels: &[[f64; 2]]) -> Result<Triangulated> {
+    check_views(cameras.len(), pixels)?;
+    let ideal = |c: &Camera, p: &[f64; 2]| -> Result<[f64; 2]> {
         let [xd, yd] = c.intrinsics.to_normalised(p[0], p[1]);
         let [x, y] = c
             .distortion
             .undistort(xd, yd)
             .map_err(|e| CalibError::degenerate(format!("cannot undistort {p:?}: {e}")))?;
-        Ok([
-            c.intrinsics.fx * x + c.intrinsics.skew * y + c.intrinsics.cx,
-            c.intrinsics.fy * y + c.intrinsics.cy,
-        ])
+        Ok(c.intrinsics.to_pixel(x, y))
     };
-    let linear = triangulate_linear(
-        &projection_matrix(c1),
-        &projection_matrix(c2),
-        ideal(c1, p1)?,
-        ideal(c2, p2)?,
-    )?;
-    let obs = [p1, p2];
+    let projections: Vec<Matrix3x4<f64>> = cameras.iter().map(projection_matrix).collect();
+    let ideals = cameras
+        .iter()
+        .zip(pixels)
+        .map(|(c, p)| ideal(c, p))
+        .collect::<Result<Vec<_>>>()?;
+    let linear = triangulate_linear(&projections, &ideals)?;
     let behind = || CalibError::degenerate("the triangulated point is behind a camera");
-    let linear_residual_px = reprojection([c1, c2], &linear, obs).ok_or_else(behind)?;
-    let rots = [c1.pose.rotation(), c2.pose.rotation()];
+    let linear_residual_px = reprojection(cameras, &linear, pixels).ok_or_else(behind)?;
+    let rots: Vec<Matrix3<f64>> = cameras.iter().map(|c| c.pose.rotation()).collect();
+    let n = cameras.len();
     let (x, report) = lm::minimise(
         DVector::from_column_slice(linear.as_slice()),
         |p| {
             let x = Vector3::new(p[0], p[1], p[2]);
-            let mut r = DVector::zeros(4);
-            let mut j = DMatrix::zeros(4, 3);
-            for (c, cam) in [c1, c2].into_iter().enumerate() {
+            let mut r = DVector::zeros(2 * n);
+            let mut j = DMatrix::zeros(2 * n, 3);
+            for (c, cam) in cameras.iter().enumerate() {
                 let pr = cam.project_with_rotation(&rots[c], &x)?;
                 let d = nalgebra::Matrix2x3::from_fn(|a, k| pr.d_t[a][k]) * rots[c];
                 for a in 0..2 {
-                    r[2 * c + a] = pr.pixel[a] - obs[c][a];
+                    r[2 * c + a] = pr.pixel[a] - pixels[c][a];
                     for k in 0..3 {
                         j[(2 * c + a, k)] = d[(a, k)];
                     }
@@ -845,7 +953,7 @@ pub fn triangulate(c1: &Camera, c2: &Camera, p1: [f64; 2], p2: [f64; 2]) -> Resu
     )
     .ok_or_else(behind)?;
     let point = Vector3::new(x[0], x[1], x[2]);
-    let residual_px = reprojection([c1, c2], &point, obs).ok_or_else(behind)?;
+    let residual_px = reprojection(cameras, &point, pixels).ok_or_else(behind)?;
     Ok(Triangulated {
         point,
         linear,

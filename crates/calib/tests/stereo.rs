@@ -5,9 +5,9 @@
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 use vbhas_calib::{
-    calibrate_stereo, epipolar_distance, rectification_map, rectify, rectify_point,
-    relative_pose_from_views, triangulate, CalibError, Camera, Distortion, Intrinsics, Pose,
-    StereoOptions,
+    calibrate_stereo, epipolar_distance, rectification_map, rectify, rectify_pair, rectify_point,
+    relative_pose_from_views, remap_into, triangulate, CalibError, Camera, Distortion, Intrinsics,
+    Pose, StereoOptions,
 };
 
 /// Deterministic Gaussian noise (xorshift + Box–Muller).
@@ -236,7 +236,7 @@ fn epipolar_geometry_rectification_and_triangulation() {
             let rb = rectify_point(&right, &rect.r_right, &rect.k, *b).unwrap();
             worst_row = worst_row.max((ra[1] - rb[1]).abs());
             // Triangulation in the left camera's frame.
-            let t = triangulate(&left, &right_cam, *a, *b).unwrap();
+            let t = triangulate(&[left, right_cam], &[*a, *b]).unwrap();
             let truth = boards[v].transform(&Vector3::new(model[k][0], model[k][1], 0.0));
             worst_3d = worst_3d.max((t.point - truth).norm());
             worst_res = worst_res.max(t.residual_px[0].max(t.residual_px[1]));
@@ -279,7 +279,7 @@ fn epipolar_geometry_rectification_and_triangulation() {
         for (a, b) in pl.iter().zip(pr) {
             let a = [a[0] + 0.5 * noise(), a[1] + 0.5 * noise()];
             let b = [b[0] + 0.5 * noise(), b[1] + 0.5 * noise()];
-            let t = triangulate(&left, &right_cam, a, b).unwrap();
+            let t = triangulate(&[left, right_cam], &[a, b]).unwrap();
             let refined = t.residual_px[0].powi(2) + t.residual_px[1].powi(2);
             let linear = t.linear_residual_px[0].powi(2) + t.linear_residual_px[1].powi(2);
             better += usize::from(refined <= linear + 1e-12);
@@ -338,6 +338,125 @@ fn stereo_bad_input_is_refused() {
     let e = calibrate_stereo(&left, &right, &model, &noisy, &tight).unwrap_err();
     assert!(matches!(e, CalibError::Diverged { .. }), "{e}");
     // Triangulating parallel rays.
-    let e = triangulate(&left, &left, [300.0, 200.0], [300.0, 200.0]).unwrap_err();
+    let e = triangulate(&[left, left], &[[300.0, 200.0], [300.0, 200.0]]).unwrap_err();
     assert!(matches!(e, CalibError::Degenerate { .. }), "{e}");
+}
+
+/// Three cameras (one with a lens): exact pixels triangulate to the point
+/// to 1e-9 m, noisy ones reproject no worse than the linear point, and
+/// the two-camera answer is the N-camera function's two-camera case.
+#[test]
+fn triangulation_of_three_views() {
+    let (left, right, rel) = rig();
+    let third = Camera {
+        pose: Pose {
+            rvec: Vector3::new(0.05, -0.4, 0.02),
+            t: Vector3::new(600.0, -20.0, 150.0),
+        },
+        distortion: Distortion::NONE,
+        ..left
+    };
+    let cams = [left, Camera { pose: rel, ..right }, third];
+    let mut noise = gauss(3);
+    let (mut worst, mut worse_than_linear) = (0.0f64, 0);
+    for i in 0..50 {
+        let x = Vector3::new(
+            -300.0 + 12.0 * i as f64,
+            -200.0 + 8.0 * (i % 7) as f64,
+            1500.0 + 20.0 * (i % 5) as f64,
+        );
+        let px: Vec<[f64; 2]> = cams.iter().map(|c| c.project(&x).unwrap()).collect();
+        let t = triangulate(&cams, &px).unwrap();
+        worst = worst.max((t.point - x).norm());
+        assert_eq!(t.residual_px.len(), 3);
+        let noisy: Vec<[f64; 2]> = px
+            .iter()
+            .map(|p| [p[0] + 0.5 * noise(), p[1] + 0.5 * noise()])
+            .collect();
+        let t = triangulate(&cams, &noisy).unwrap();
+        let sq = |v: &[f64]| v.iter().map(|e| e * e).sum::<f64>();
+        worse_than_linear += usize::from(sq(&t.residual_px) > sq(&t.linear_residual_px) + 1e-12);
+        // The first two cameras alone: the two-view case of the same function.
+        let two = triangulate(&cams[..2], &px[..2]).unwrap();
+        assert!((two.point - x).norm() < 1e-6, "{:?}", two.point - x);
+    }
+    assert!(worst < 1e-6, "3-view exact: {worst:e} mm");
+    assert_eq!(worse_than_linear, 0);
+    // One view, mismatched lists and NaN are refused.
+    let e = triangulate(&cams[..1], &[[1.0, 2.0]]).unwrap_err();
+    assert!(matches!(e, CalibError::TooFewViews { found: 1, .. }), "{e}");
+    let e = triangulate(&cams, &[[1.0, 2.0]; 2]).unwrap_err();
+    assert!(e.to_string().contains("3 cameras but 2 pixels"), "{e}");
+    let e = triangulate(&cams, &[[1.0, 2.0], [f64::NAN, 0.0], [3.0, 3.0]]).unwrap_err();
+    assert!(e.to_string().contains("view 1"), "{e}");
+}
+
+/// Two cameras posed in one world: the rectified cameras put every world
+/// point on one row, where `rectify_point` sends the observed pixels, and
+/// `remap_into` resamples through the map (bilinear, black outside).
+#[test]
+fn rectified_pair_of_posed_cameras() {
+    let (left, right, rel) = rig();
+    // Both cameras moved by one world pose: rectification is unchanged.
+    let world = Pose {
+        rvec: Vector3::new(0.1, 0.4, -0.05),
+        t: Vector3::new(30.0, -50.0, 400.0),
+    };
+    let compose = |a: &Pose, b: &Pose| {
+        Pose::from_rotation(&(a.rotation() * b.rotation()), a.rotation() * b.t + a.t)
+    };
+    let l = Camera {
+        pose: world,
+        ..left
+    };
+    let r = Camera {
+        pose: compose(&rel, &world),
+        ..right
+    };
+    let pair = rectify_pair(&l, &r).unwrap();
+    let rect = &pair.rectification;
+    let wi = world.rotation().transpose();
+    let mut worst = 0.0f64;
+    for i in 0..40 {
+        let xl = Vector3::new(
+            -400.0 + 20.0 * i as f64,
+            -150.0 + 7.0 * (i % 9) as f64,
+            1800.0,
+        );
+        let x = wi * (xl - world.t);
+        let (pl, pr) = (l.project(&x).unwrap(), r.project(&x).unwrap());
+        let (ql, qr) = (
+            pair.left.project(&x).unwrap(),
+            pair.right.project(&x).unwrap(),
+        );
+        let ql2 = rectify_point(&l, &rect.r_left, &rect.k, pl).unwrap();
+        let qr2 = rectify_point(&r, &rect.r_right, &rect.k, pr).unwrap();
+        worst = worst
+            .max((ql[1] - qr[1]).abs())
+            .max((ql[0] - ql2[0]).hypot(ql[1] - ql2[1]))
+            .max((qr[0] - qr2[0]).hypot(qr[1] - qr2[1]));
+    }
+    assert!(worst < 1e-8, "{worst:e} px");
+    assert_eq!(pair.left.distortion, Distortion::NONE);
+    // A ramp image: the remapped value at a rectified pixel is the ramp at
+    // its source pixel.
+    let src = image::RgbImage::from_fn(640, 480, |u, v| {
+        image::Rgb([(u / 3) as u8, (v / 2) as u8, 7])
+    });
+    let map = rectification_map(&l, &rect.r_left, &rect.k, [640, 480]);
+    let mut dst = image::RgbImage::new(640, 480);
+    remap_into(&src, &map, &mut dst).unwrap();
+    let (u, v) = (320u32, 240u32);
+    let i = (v * 640 + u) as usize;
+    let want = f64::from(map.map_x[i]) / 3.0;
+    let got = f64::from(dst.get_pixel(u, v)[0]);
+    assert!((got - want).abs() <= 1.0, "{got} vs {want}");
+    assert_eq!(dst.get_pixel(u, v)[2], 7);
+    let mut small = image::RgbImage::new(10, 10);
+    let e = remap_into(&src, &map, &mut small).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("640x480 px but the destination 10x10"),
+        "{e}"
+    );
 }

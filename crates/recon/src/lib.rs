@@ -1,6 +1,6 @@
-//! 2D → 3D reconstruction of a monocular joint track: the book's
-//! ray–sphere lifting with key-triangle depths, and a whole-sequence solver
-//! that goes beyond it.
+//! 2D → 3D reconstruction of a joint track: for one camera, the book's
+//! ray–sphere lifting with key-triangle depths and a whole-sequence solver
+//! that goes beyond it; for a rig of cameras, triangulation.
 //!
 //! The input is a `track2d` (16 vbhas16 joints per frame), a camera (K,
 //! lens, and the world frame to write in) and the subject's bone lengths;
@@ -27,7 +27,13 @@
 //!   frames at once (reprojection, rigid distances, acceleration) by
 //!   Gauss–Newton on block-banded normal equations.
 //!
+//! - §4.3.3, eqs. 4-35 … 4-37: with a rig of two or more calibrated
+//!   cameras, each joint triangulated from every camera that sees it
+//!   ([`triangulate_track`], through `vbhas_calib::triangulate`).
+//!
 //! # Entry points
+//! - [`triangulate_track`]: a multi-camera `track2d` and a `rig` → world
+//!   joint positions with confidences ([`Multiview::to_points3d`]).
 //! - [`observations`]: a `track2d` and a [`View`] → rays per frame.
 //! - [`BodyModel::from_skeleton`]: bone lengths of a vbhas16 skeleton.
 //! - [`reconstruct_book`], [`reconstruct_sequence`], or [`reconstruct`]
@@ -60,6 +66,7 @@ mod banded;
 mod error;
 mod key_depths;
 mod model;
+mod multiview;
 mod observe;
 mod ray_sphere;
 mod sequence;
@@ -70,6 +77,10 @@ pub use anatomy::{lightness, violates};
 pub use error::{ReconError, Result};
 pub use key_depths::{key_depths, KeyDepths};
 pub use model::{BodyModel, KEY_JOINTS, RIGID_PAIRS, SOLVE_ORDER};
+pub use multiview::{
+    triangulate_track, triangulation_log_json, FrameLog, Multiview, MultiviewLog, MultiviewParams,
+    TRIANGULATION_LOG_KIND,
+};
 pub use observe::{observations, Observations, View};
 pub use ray_sphere::{ray_sphere, Roots};
 pub use sequence::reconstruct_sequence;

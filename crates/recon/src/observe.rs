@@ -114,22 +114,7 @@ pub fn observations(track: &Track2d, camera: Option<&str>, view: &View) -> Resul
     if cam.frames.is_empty() {
         return Err(ReconError::invalid("the track has no frames"));
     }
-    let index: Vec<Option<usize>> = VBHAS16_JOINTS
-        .iter()
-        .map(|n| track.joint_index(n))
-        .collect();
-    let missing: Vec<&str> = VBHAS16_JOINTS
-        .iter()
-        .zip(&index)
-        .filter(|(_, i)| i.is_none())
-        .map(|(n, _)| *n)
-        .collect();
-    if !missing.is_empty() {
-        return Err(ReconError::invalid(format!(
-            "the track lacks the vbhas16 joints {}",
-            missing.join(", ")
-        )));
-    }
+    let index = vbhas16_index(track)?;
     if let (Some(a), Some(b)) = (cam.image_size, view.image_size) {
         if a != b {
             return Err(ReconError::invalid(format!(
@@ -152,8 +137,7 @@ pub fn observations(track: &Track2d, camera: Option<&str>, view: &View) -> Resul
         let mut rays = [None; 16];
         let mut pixels = [None; 16];
         let mut weight = [0.0; 16];
-        for (jn, i) in index.iter().enumerate() {
-            let i = i.unwrap_or(0);
+        for (jn, &i) in index.iter().enumerate() {
             let Some(px) = frame.px[i] else { continue };
             let [xd, yd] = k.to_normalised(px[0], px[1]);
             let [x, y] = lens.undistort(xd, yd).map_err(|e| {
@@ -164,16 +148,41 @@ pub fn observations(track: &Track2d, camera: Option<&str>, view: &View) -> Resul
             })?;
             rays[jn] = Some(DVec3::new(x, y, 1.0));
             pixels[jn] = Some(px);
-            weight[jn] = frame.reliability[i]
-                * match frame.state[i] {
-                    JointState::Ok => 1.0,
-                    JointState::Occluded | JointState::Interpolated => GUESSED_WEIGHT,
-                    JointState::Lost => 0.0,
-                };
+            weight[jn] = frame.reliability[i] * state_weight(frame.state[i]);
         }
         out.rays.push(rays);
         out.pixels.push(pixels);
         out.weight.push(weight);
     }
     Ok(out)
+}
+
+/// How much a joint in `state` is trusted relative to a seen one.
+pub(crate) fn state_weight(state: JointState) -> f64 {
+    match state {
+        JointState::Ok => 1.0,
+        JointState::Occluded | JointState::Interpolated => GUESSED_WEIGHT,
+        JointState::Lost => 0.0,
+    }
+}
+
+/// The index in `track` of each vbhas16 joint.
+///
+/// # Errors
+/// [`ReconError::Invalid`] naming every vbhas16 joint the track lacks.
+pub(crate) fn vbhas16_index(track: &Track2d) -> Result<[usize; 16]> {
+    let index: [Option<usize>; 16] = std::array::from_fn(|j| track.joint_index(VBHAS16_JOINTS[j]));
+    let missing: Vec<&str> = VBHAS16_JOINTS
+        .iter()
+        .zip(&index)
+        .filter(|(_, i)| i.is_none())
+        .map(|(n, _)| *n)
+        .collect();
+    if !missing.is_empty() {
+        return Err(ReconError::invalid(format!(
+            "the track lacks the vbhas16 joints {}",
+            missing.join(", ")
+        )));
+    }
+    Ok(index.map(|i| i.unwrap_or(0)))
 }

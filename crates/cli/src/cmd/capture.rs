@@ -73,6 +73,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         input: args.frames.clone(),
         subject: args.subject,
         view: None,
+        rig: None,
         frames: Some(args.frames.clone()),
         params: args.recon_params,
         print_params: false,

@@ -1,5 +1,6 @@
 //! `vbhas recon`: 3D joint positions from a monocular 2D track (book
-//! §2.1.3; spec 02 §3.10–3.11), by the book's solver or the sequence solver.
+//! §2.1.3; spec 02 §3.10–3.11), by the book's solver or the sequence solver,
+//! or from a multi-camera track and its rig by triangulation (book §4.3.3).
 
 use crate::cmd::usage;
 use crate::io::{has_extension, read_file, read_file_or_stdin, vbhas16_skeleton_of, Output};
@@ -7,8 +8,12 @@ use crate::msg;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
 use vbhas_motion::camera::CameraDocument;
+use vbhas_motion::camera::RigDocument;
 use vbhas_motion::{bvh_bytes, fit_vbhas16_report, vbhas16_skeleton, Skeleton, Track2d, Unit};
-use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
+use vbhas_recon::{
+    observations, reconstruct, triangulate_track, triangulation_log_json, BodyModel,
+    MultiviewParams, ReconParams, Solver, View,
+};
 
 /// Lifts a 2D joint track to 3D joint positions.
 ///
@@ -22,8 +27,17 @@ use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, Vie
 /// world; with only --focal, in the default world of spec 02 §1.2 (x right,
 /// y up, z towards the camera, origin at the camera). Joints lost in the
 /// track get confidence 0.
+///
+/// With --rig, the track holds two or more cameras named as in the rig
+/// document, and each joint of each frame is triangulated (linear, then
+/// reprojection error refined) from every camera where it is `ok` or
+/// `interpolated`; positions are in the rig's world. A joint fewer than two
+/// cameras see is interpolated in time from its neighbouring frames with
+/// confidence 0. --log then writes a triangulation_log (reprojection RMS
+/// per frame) and --params takes the triangulation's parameters.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
+    vbhas recon stereo/truth.track2d.json --rig stereo/rig.json -o walk.points3d.json -v\n  \
     vbhas recon walk.track2d.json --camera cam.json --skeleton walk.bvh -o walk.bvh --points walk.points3d.json\n  \
     vbhas recon walk.track2d.json --focal 686 --solver book --frames frames/ -o j.points3d.json --log log.json\n  \
     vbhas track frames/ --labels first.json | vbhas recon - --camera cam.json > walk.bvh")]
@@ -36,10 +50,14 @@ pub struct Args {
     /// Which camera of the track (by name), when it has several.
     #[arg(long, value_name = "NAME")]
     pub view: Option<String>,
+    /// A rig document naming the track's cameras: triangulate them all.
+    #[arg(long, value_name = "RIG.json", conflicts_with_all = ["camera", "focal", "solver", "view", "frames"])]
+    pub rig: Option<PathBuf>,
     /// The video frames (folder), for the book's brightness cue in frame 0.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
-    /// Parameters as JSON (fields of --print-params; missing ones default).
+    /// Parameters as JSON (fields of --print-params, which with --rig shows
+    /// the triangulation's; missing ones default).
     #[arg(long, value_name = "FILE.json")]
     pub params: Option<PathBuf>,
     /// Print the default parameters as JSON and exit.
@@ -52,7 +70,8 @@ pub struct Args {
     /// Also write the points3d document here.
     #[arg(long, value_name = "PATH")]
     pub points: Option<PathBuf>,
-    /// Write the decision log (recon_log JSON) here.
+    /// Write the decision log (recon_log JSON; with --rig a
+    /// triangulation_log) here.
     #[arg(long, value_name = "PATH")]
     pub log: Option<PathBuf>,
 }
@@ -227,19 +246,81 @@ pub(crate) fn lift(
     let primary = if points_out {
         points.clone().into_bytes()
     } else {
-        // Spec 02 §3.12: the positions become rotations of the subject's
-        // skeleton, written in centimetres (DESIGN §2).
-        let fit = fit_vbhas16_report(&skeleton, &rec.world_points(&view), 1.0 / track.fps)
-            .with_context(|| name.to_string())?;
-        msg::info(format_args!(
-            "recon: BVH fit, FK error mean {:.2} mm, max {:.2} mm",
-            fit.mean_error_m * 1e3,
-            fit.max_error_m * 1e3
-        ));
-        bvh_bytes(&fit.motion.with_unit(Unit::Cm))
+        fit_bvh(&skeleton, &rec.world_points(&view), track.fps, name)?
     };
     let log = match &args.log {
         Some(_) => Some(vbhas_recon::log_json(&rec.log)?),
+        None => None,
+    };
+    Ok(Lifted {
+        primary,
+        points,
+        log,
+    })
+}
+
+/// Spec 02 §3.12: the positions become rotations of the subject's
+/// skeleton, written in centimetres (DESIGN §2).
+fn fit_bvh(
+    skeleton: &Skeleton,
+    points: &[[glam::DVec3; 16]],
+    fps: f64,
+    name: &str,
+) -> anyhow::Result<Vec<u8>> {
+    let fit = fit_vbhas16_report(skeleton, points, 1.0 / fps).with_context(|| name.to_string())?;
+    msg::info(format_args!(
+        "recon: BVH fit, FK error mean {:.2} mm, max {:.2} mm",
+        fit.mean_error_m * 1e3,
+        fit.max_error_m * 1e3
+    ));
+    Ok(bvh_bytes(&fit.motion.with_unit(Unit::Cm)))
+}
+
+/// Triangulates a multi-camera `track` through the rig at `rig_path` and
+/// fits the skeleton, as `args` say; writes nothing.
+fn lift_rig(args: &Args, rig_path: &Path, track: &Track2d, name: &str) -> anyhow::Result<Lifted> {
+    let params: MultiviewParams = match &args.params {
+        None => MultiviewParams::default(),
+        Some(path) => serde_json::from_slice(&read_file(path)?)
+            .with_context(|| format!("{}: not triangulation parameters", path.display()))?,
+    };
+    let rig = RigDocument::from_json(&read_file(rig_path)?).map_err(|e| e.in_file(rig_path))?;
+    let mv = triangulate_track(track, &rig, &params)
+        .with_context(|| format!("{name} with {}", rig_path.display()))?;
+    let log = &mv.log;
+    msg::info(format_args!(
+        "recon: {} frames triangulated from {} cameras ({}), reprojection {:.3} px rms,          {:.3} px max; {} joints seen by fewer than 2 cameras, {} degenerate (confidence 0)",
+        mv.positions.len(),
+        log.cameras.len(),
+        log.cameras.join(", "),
+        log.reprojection_rms_px,
+        log.reprojection_max_px,
+        log.too_few_views,
+        log.degenerate
+    ));
+    if msg::verbose() {
+        for f in &log.frames {
+            msg::info(format_args!(
+                "  frame {}: {} px rms",
+                f.frame,
+                f.rms_px.map_or("-".into(), |r| format!("{r:.3}"))
+            ));
+        }
+    }
+    let points = mv.to_points3d().to_json()?;
+    let primary = if args
+        .output
+        .as_deref()
+        .is_some_and(|o| has_extension(o, "json"))
+    {
+        points.clone().into_bytes()
+    } else {
+        let (skeleton, _) = body_model(args)?;
+        let world = mv.world_points().with_context(|| name.to_string())?;
+        fit_bvh(&skeleton, &world, track.fps, name)?
+    };
+    let log = match &args.log {
+        Some(_) => Some(triangulation_log_json(log)?),
         None => None,
     };
     Ok(Lifted {
@@ -267,14 +348,24 @@ pub(crate) fn write(args: &Args, lifted: &Lifted) -> anyhow::Result<()> {
 /// Runs `vbhas recon`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.print_params {
-        let mut text = serde_json::to_string_pretty(&ReconParams::default())?;
+        let mut text = match args.rig {
+            Some(_) => serde_json::to_string_pretty(&MultiviewParams::default())?,
+            None => serde_json::to_string_pretty(&ReconParams::default())?,
+        };
         text.push('\n');
         return Output::Stdout.write(text.as_bytes());
     }
-    let params = recon_params(&args)?;
+    // With --rig, lift_rig reads --params as the triangulation's.
+    let params = match args.rig {
+        Some(_) => ReconParams::default(),
+        None => recon_params(&args)?,
+    };
     let name = args.input.display().to_string();
     let bytes = read_file_or_stdin(&args.input, "track2d")?;
     let track = Track2d::from_json(&bytes).map_err(|e| e.in_file(&args.input))?;
-    let lifted = lift(&args, &params, &track, &name)?;
+    let lifted = match &args.rig {
+        Some(rig) => lift_rig(&args, rig, &track, &name)?,
+        None => lift(&args, &params, &track, &name)?,
+    };
     write(&args, &lifted)
 }
