@@ -252,3 +252,78 @@ pub fn has_extension(path: &Path, ext: &str) -> bool {
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case(ext))
 }
+
+/// Files of one run bound for a folder: written into a staging folder
+/// inside it and renamed into place only by [`StagedDir::commit`], so a run
+/// that fails first leaves nothing (DESIGN §3); the staging folder is
+/// removed either way.
+pub struct StagedDir {
+    dir: PathBuf,
+    staging: tempfile::TempDir,
+    files: Vec<PathBuf>,
+}
+
+impl StagedDir {
+    /// Creates `dir` if missing and a staging folder inside it.
+    pub fn new(dir: &Path) -> anyhow::Result<StagedDir> {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
+        let staging = tempfile::Builder::new()
+            .prefix(".vbhas-")
+            .tempdir_in(dir)
+            .with_context(|| format!("{}: cannot create a staging folder", dir.display()))?;
+        Ok(StagedDir {
+            dir: dir.to_path_buf(),
+            staging,
+            files: Vec::new(),
+        })
+    }
+
+    /// Stages `bytes` as `rel` (a path inside the folder).
+    pub fn put(&mut self, rel: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+        let path = self.staging.path().join(rel);
+        let cannot = || format!("{}: cannot write", self.dir.join(rel).display());
+        if let Some(parent) = path.parent() {
+            std::fs::create_dir_all(parent).with_context(cannot)?;
+        }
+        std::fs::write(&path, bytes).with_context(cannot)?;
+        self.files.push(rel.to_path_buf());
+        Ok(())
+    }
+
+    /// Moves every staged file into place.
+    pub fn commit(self) -> anyhow::Result<()> {
+        for rel in &self.files {
+            let to = self.dir.join(rel);
+            if let Some(parent) = to.parent() {
+                std::fs::create_dir_all(parent)
+                    .with_context(|| format!("{}: cannot create", parent.display()))?;
+            }
+            std::fs::rename(self.staging.path().join(rel), &to)
+                .with_context(|| format!("{}: cannot write", to.display()))?;
+        }
+        msg::info(format_args!(
+            "wrote {} files to {}",
+            self.files.len(),
+            self.dir.display()
+        ));
+        Ok(())
+    }
+}
+
+/// Checks that a rig's camera `name` can name an output folder (no path
+/// separator, not hidden, no control characters); `rig` names the file in
+/// the error.
+pub fn camera_folder_name(name: &str, rig: &Path) -> anyhow::Result<()> {
+    if name.is_empty()
+        || name.starts_with('.')
+        || name.contains(['/', '\\'])
+        || name.chars().any(char::is_control)
+    {
+        anyhow::bail!(
+            "{}: camera name {name:?} cannot name a folder",
+            rig.display()
+        );
+    }
+    Ok(())
+}

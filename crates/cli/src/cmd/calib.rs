@@ -8,11 +8,14 @@
 //! `X,Y,Z,u,v` CSV; `vbhas calib stereo` finds the relative pose of two
 //! calibrated cameras and writes a `rig` document.
 //! `vbhas calib body` ([`body`]) calibrates from the trunk joints of a
-//! subject in the idle pose (book 3.2.1). `vbhas calib detect` finds a chessboard's
+//! subject in the idle pose (book 3.2.1). `vbhas calib rectify`
+//! ([`rectify`]) resamples a rig's image pairs so that rows correspond.
+//! `vbhas calib detect` finds a chessboard's
 //! corners in images and writes the `planar_views` document `plane` reads.
 
 pub mod body;
 pub mod pose;
+pub mod rectify;
 
 use crate::cmd::usage;
 use crate::io::Output;
@@ -42,6 +45,7 @@ pub enum Command {
     Stereo(StereoArgs),
     Pose(pose::PoseArgs),
     Body(body::BodyArgs),
+    Rectify(rectify::RectifyArgs),
     Detect(DetectArgs),
 }
 
@@ -186,6 +190,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Command::Stereo(a) => stereo(a),
         Command::Pose(a) => pose::run(a),
         Command::Body(a) => body::run(a),
+        Command::Rectify(a) => rectify::run(a),
         Command::Detect(a) => detect(a),
     }
 }

@@ -2,7 +2,7 @@
 
 use super::camera::parse_size;
 use super::{parse_fps, usage, FrameRange, MotionInput};
-use crate::io::{read_file, write_atomic};
+use crate::io::{camera_folder_name, read_file, write_atomic};
 use crate::msg;
 use anyhow::Context;
 use std::path::PathBuf;
@@ -175,16 +175,7 @@ fn cameras(args: &Args) -> anyhow::Result<Vec<(CameraSpec, CameraDocument)>> {
     named
         .into_iter()
         .map(|(name, doc, path)| {
-            if name.is_empty()
-                || name.starts_with('.')
-                || name.contains(['/', '\\'])
-                || name.chars().any(char::is_control)
-            {
-                anyhow::bail!(
-                    "{}: camera name {name:?} cannot name a folder",
-                    path.display()
-                );
-            }
+            camera_folder_name(&name, &path)?;
             let camera = doc.camera().with_context(|| path.display().to_string())?;
             let (camera, size) = match (doc.image_size, args.size) {
                 (Some(from), Some(size)) => (resized(&camera, from, size), size),
