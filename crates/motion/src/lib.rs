@@ -95,5 +95,6 @@ pub use skeleton::{Channel, Joint, Skeleton};
 pub use track2d::{CameraTrack, JointState, Track2d, Track2dFrame, TRACK2D_KIND, TRACK2D_VERSION};
 pub use unit::Unit;
 pub use vbhas16::{
-    retarget_vbhas16, v16, vbhas16_skeleton, JointMap, VBHAS16_JOINTS, VBHAS16_PARENTS,
+    find_vbhas16, retarget_vbhas16, v16, vbhas16_skeleton, JointMap, VBHAS16_JOINTS,
+    VBHAS16_PARENTS,
 };

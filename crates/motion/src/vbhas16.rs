@@ -457,8 +457,8 @@ impl JointMap {
 }
 
 /// The index `find` gives each of the 16 joint names, or the names it finds
-/// nothing for.
-pub(crate) fn find_vbhas16(
+/// nothing for (a track's, a skeleton's or a document's joints by name).
+pub fn find_vbhas16(
     find: impl Fn(&str) -> Option<usize>,
 ) -> std::result::Result<[usize; 16], Vec<&'static str>> {
     let found = VBHAS16_JOINTS.map(find);

@@ -4,7 +4,7 @@
 
 use crate::{ReconError, Result};
 use glam::DVec3;
-use vbhas_motion::{Skeleton, VBHAS16_JOINTS, VBHAS16_PARENTS};
+use vbhas_motion::{find_vbhas16, Skeleton, VBHAS16_JOINTS, VBHAS16_PARENTS};
 
 /// Joint indices, by name.
 pub(crate) use vbhas_motion::v16 as j;
@@ -80,23 +80,12 @@ impl BodyModel {
     /// [`ReconError::Invalid`] when a vbhas16 joint is missing (naming
     /// them), a parent differs from vbhas16's, or a bone has no length.
     pub fn from_skeleton(skeleton: &Skeleton) -> Result<BodyModel> {
-        let nodes: Vec<Option<usize>> = VBHAS16_JOINTS
-            .iter()
-            .map(|n| skeleton.index_of(n))
-            .collect();
-        let missing: Vec<&str> = VBHAS16_JOINTS
-            .iter()
-            .zip(&nodes)
-            .filter(|(_, n)| n.is_none())
-            .map(|(name, _)| *name)
-            .collect();
-        if !missing.is_empty() {
-            return Err(ReconError::invalid(format!(
+        let nodes = find_vbhas16(|name| skeleton.index_of(name)).map_err(|missing| {
+            ReconError::invalid(format!(
                 "the skeleton is not vbhas16: it lacks {}",
                 missing.join(", ")
-            )));
-        }
-        let nodes: Vec<usize> = nodes.into_iter().flatten().collect();
+            ))
+        })?;
         let metres = skeleton.unit.metres();
         let mut offsets = [DVec3::ZERO; 16];
         for (k, &node) in nodes.iter().enumerate() {

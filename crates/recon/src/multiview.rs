@@ -16,12 +16,13 @@
 //! for a measurement.
 
 use crate::observe::{state_weight, vbhas16_index};
+use crate::solve::vbhas16_points3d;
 use crate::{ReconError, Result};
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
 use vbhas_calib::Camera;
 use vbhas_motion::camera::RigDocument;
-use vbhas_motion::{JointState, Points3d, Points3dFrame, Track2d, VBHAS16_JOINTS, VBHAS16_PARENTS};
+use vbhas_motion::{JointState, Points3d, Track2d, VBHAS16_JOINTS};
 
 /// Parameters of [`triangulate_track`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -249,26 +250,27 @@ pub fn triangulate_track(
 /// ones, holding the first and last known positions at the ends.
 fn fill_in_time(positions: &mut [[Option<DVec3>; 16]]) {
     for j in 0..16 {
-        let known: Vec<usize> = (0..positions.len())
-            .filter(|&k| positions[k][j].is_some())
+        let known: Vec<(usize, DVec3)> = positions
+            .iter()
+            .enumerate()
+            .filter_map(|(k, p)| p[j].map(|x| (k, x)))
             .collect();
         let (Some(&first), Some(&last)) = (known.first(), known.last()) else {
             continue;
         };
-        let at = |p: &[[Option<DVec3>; 16]], k: usize| p[k][j].unwrap_or(DVec3::ZERO);
-        for k in 0..first {
-            positions[k][j] = Some(at(positions, first));
-        }
-        for k in last + 1..positions.len() {
-            positions[k][j] = Some(at(positions, last));
-        }
-        for w in known.windows(2) {
-            let (a, b) = (w[0], w[1]);
-            let (pa, pb) = (at(positions, a), at(positions, b));
-            for k in a + 1..b {
-                let t = (k - a) as f64 / (b - a) as f64;
-                positions[k][j] = Some(pa.lerp(pb, t));
+        for (k, p) in positions.iter_mut().enumerate() {
+            if p[j].is_some() {
+                continue;
             }
+            // The known frames either side of k (k is not one of them).
+            let after = known.partition_point(|&(i, _)| i < k);
+            p[j] = Some(
+                match (after.checked_sub(1).map(|i| known[i]), known.get(after)) {
+                    (Some((a, pa)), Some(&(b, pb))) => pa.lerp(pb, (k - a) as f64 / (b - a) as f64),
+                    (None, _) => first.1,
+                    (_, None) => last.1,
+                },
+            );
         }
     }
 }
@@ -276,21 +278,7 @@ fn fill_in_time(positions: &mut [[Option<DVec3>; 16]]) {
 impl Multiview {
     /// The `points3d` document: vbhas16 joints, world metres.
     pub fn to_points3d(&self) -> Points3d {
-        let mut out = Points3d::new(
-            self.fps,
-            VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
-            VBHAS16_PARENTS.to_vec(),
-        );
-        out.frames = self
-            .positions
-            .iter()
-            .zip(&self.confidence)
-            .map(|(p, c)| Points3dFrame {
-                positions: p.to_vec(),
-                confidence: c.to_vec(),
-            })
-            .collect();
-        out
+        vbhas16_points3d(self.fps, self.positions.iter().copied(), &self.confidence)
     }
 
     /// Every joint's world position in every frame (the input of a BVH
@@ -426,9 +414,10 @@ mod tests {
         }
         t.cameras[2].frames[3].state[3] = JointState::Occluded;
         let m = triangulate_track(&t, &rig, &MultiviewParams::default()).unwrap();
+        // Joint 3 of frame 2 is interpolated: exact, as the truth moves linearly.
         for (k, f) in truth.iter().enumerate() {
-            for j in 0..16 {
-                let e = (m.positions[k][j].unwrap() - f[j]).length();
+            for (j, x) in f.iter().enumerate() {
+                let e = (m.positions[k][j].unwrap() - *x).length();
                 assert!(e < 1e-9, "frame {k} joint {j}: {e:e} m");
             }
         }

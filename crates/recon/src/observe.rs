@@ -5,7 +5,7 @@
 use crate::{ReconError, Result};
 use glam::{DMat3, DVec3};
 use vbhas_motion::camera::{Camera, Distortion, Intrinsics, Pose};
-use vbhas_motion::{JointState, Track2d, VBHAS16_JOINTS};
+use vbhas_motion::{find_vbhas16, JointState, Track2d, VBHAS16_JOINTS};
 
 /// How much an observation is trusted relative to a seen one, by state
 /// `[O]`: occluded and interpolated joints were guessed by the tracker.
@@ -171,18 +171,10 @@ pub(crate) fn state_weight(state: JointState) -> f64 {
 /// # Errors
 /// [`ReconError::Invalid`] naming every vbhas16 joint the track lacks.
 pub(crate) fn vbhas16_index(track: &Track2d) -> Result<[usize; 16]> {
-    let index: [Option<usize>; 16] = std::array::from_fn(|j| track.joint_index(VBHAS16_JOINTS[j]));
-    let missing: Vec<&str> = VBHAS16_JOINTS
-        .iter()
-        .zip(&index)
-        .filter(|(_, i)| i.is_none())
-        .map(|(n, _)| *n)
-        .collect();
-    if !missing.is_empty() {
-        return Err(ReconError::invalid(format!(
+    find_vbhas16(|name| track.joint_index(name)).map_err(|missing| {
+        ReconError::invalid(format!(
             "the track lacks the vbhas16 joints {}",
             missing.join(", ")
-        )));
-    }
-    Ok(index.map(|i| i.unwrap_or(0)))
+        ))
+    })
 }

@@ -194,21 +194,13 @@ pub struct Reconstruction {
 impl Reconstruction {
     /// The world positions as a `points3d` document (vbhas16 names).
     pub fn to_points3d(&self, view: &View, fps: f64) -> Points3d {
-        let mut out = Points3d::new(
+        vbhas16_points3d(
             fps,
-            VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
-            VBHAS16_PARENTS.to_vec(),
-        );
-        out.frames = self
-            .camera_points
-            .iter()
-            .zip(&self.confidence)
-            .map(|(p, c)| Points3dFrame {
-                positions: p.iter().map(|&x| Some(view.world_from_cam(x))).collect(),
-                confidence: c.to_vec(),
-            })
-            .collect();
-        out
+            self.camera_points
+                .iter()
+                .map(|p| p.map(|x| Some(view.world_from_cam(x)))),
+            &self.confidence,
+        )
     }
 
     /// The world positions, vbhas16 order (the input of a BVH fit).
@@ -218,6 +210,28 @@ impl Reconstruction {
             .map(|p| p.map(|x| view.world_from_cam(x)))
             .collect()
     }
+}
+
+/// A `points3d` of vbhas16 joints from per-frame world positions and
+/// confidences.
+pub(crate) fn vbhas16_points3d(
+    fps: f64,
+    positions: impl Iterator<Item = [Option<DVec3>; 16]>,
+    confidence: &[[f64; 16]],
+) -> Points3d {
+    let mut out = Points3d::new(
+        fps,
+        VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+        VBHAS16_PARENTS.to_vec(),
+    );
+    out.frames = positions
+        .zip(confidence)
+        .map(|(p, c)| Points3dFrame {
+            positions: p.to_vec(),
+            confidence: c.to_vec(),
+        })
+        .collect();
+    out
 }
 
 /// Bones shorter than this are taken as none: the joint sits on its

@@ -46,12 +46,15 @@ pub struct RectifyArgs {
     pub output: PathBuf,
 }
 
+/// A camera of the rig: its name, the camera and its image size.
+type RigCamera<'a> = (&'a str, Camera, Option<[u32; 2]>);
+
 /// The two cameras of `rig` that `pair` names (or its only two).
 fn pick<'a>(
     rig: &'a RigDocument,
     pair: Option<&str>,
     path: &Path,
-) -> anyhow::Result<[(&'a str, Camera, Option<[u32; 2]>); 2]> {
+) -> anyhow::Result<[RigCamera<'a>; 2]> {
     let cams = rig
         .cameras()
         .map_err(|e| CalibError::from(e).in_file(path))?;
@@ -135,8 +138,7 @@ pub fn run(args: RectifyArgs) -> anyhow::Result<()> {
         camera_folder_name(name, &args.rig)?;
     }
     let pairs = pairs(&args.images)?;
-    let rect = rectify_pair(&picked[0].1, &picked[1].1)
-        .map_err(|e| CalibError::from(e).in_file(&args.rig))?;
+    let rect = rectify_pair(&picked[0].1, &picked[1].1).map_err(|e| e.in_file(&args.rig))?;
     let r = &rect.rectification;
     let turned = [(&rect.left, &r.r_left), (&rect.right, &r.r_right)];
     let mut staged = StagedDir::new(&args.output)?;
