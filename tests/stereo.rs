@@ -131,6 +131,32 @@ fn rig_triangulation_and_rectification() {
     .unwrap();
     eprintln!("exact 2D: root-aligned MPJPE over all joints {mpjpe:.3} mm");
 
+    // BVH out: the subject's skeleton fitted to the triangulated joints.
+    let bvh_path = d.join("exact.bvh");
+    vbhas()
+        .arg("recon")
+        .arg(&track_path)
+        .arg("--rig")
+        .arg(&rig)
+        .arg("--skeleton")
+        .arg(fixture(CLIP))
+        .arg("-o")
+        .arg(&bvh_path)
+        .assert()
+        .success();
+    let m = vbhas_motion::read_bvh(&bvh_path, Default::default()).unwrap();
+    let fk = Joints3d::from_motion(&m, None).unwrap();
+    let fit = eval_3d(&Joints3d::from_points3d(&truth), &fk, None)
+        .unwrap()
+        .mpjpe_mm
+        .unwrap();
+    // Measured 5.7 mm, the fit's own FK error (`-v`): the render's truth
+    // joints are the BVH's, whose vbhas16 distances are not rigid (spine
+    // joints between Chest and the shoulders bend), as `vbhas convert
+    // truth.points3d.json --skeleton-from 131_01.bvh` gives too.
+    eprintln!("exact 2D, BVH fit: MPJPE {fit:.3} mm");
+    assert!(fit < 10.0, "BVH fit {fit} mm");
+
     // A joint occluded in all but one camera gets confidence 0, and its
     // position comes from its neighbouring frames.
     let mut t = track.clone();
@@ -228,6 +254,17 @@ fn rig_triangulation_and_rectification() {
         }
     }
     assert!(row_px < 1e-6, "rectified rows differ by {row_px:e} px");
+    // The rectified pixels triangulate through rectified.rig.json to the truth.
+    let mut tri_mm = 0.0f64;
+    for (j, _, rp) in &rows {
+        let x = truth.frames[0].positions[*j].unwrap();
+        let t = vbhas_calib::triangulate(&[rc[0].1, rc[1].1], rp).unwrap();
+        tri_mm = tri_mm.max((t.point - nalgebra::Vector3::new(x.x, x.y, x.z)).norm() * 1e3);
+    }
+    assert!(
+        tri_mm < 1e-6,
+        "rectified triangulation off by {tri_mm:e} mm"
+    );
     assert!(
         cam_px < 1e-6,
         "rectified camera vs rectify_point {cam_px:e} px"
@@ -296,6 +333,28 @@ fn rig_triangulation_and_rectification() {
     assert!(
         mean < 0.5 && worst < 1.0,
         "marker centroid rows differ by {mean:.3} px mean, {worst:.3} px max"
+    );
+
+    // Two frame folders: every frame pair, named as its source.
+    let rect_all = d.join("rect_all");
+    vbhas()
+        .args(["calib", "rectify", "--rig"])
+        .arg(&rig)
+        .args(["--pair", "cam0,cam1"])
+        .arg(r.join("cam0"))
+        .arg(r.join("cam1"))
+        .arg("-o")
+        .arg(&rect_all)
+        .assert()
+        .success();
+    for c in ["cam0", "cam1"] {
+        let frames = vbhas_render::frame_paths(&rect_all.join(c)).unwrap();
+        assert_eq!(frames.len(), FRAMES, "{c}");
+        assert!(frames[0].ends_with(format!("{c}/00000.png")));
+    }
+    assert_eq!(
+        std::fs::read(rect_all.join("cam1/00000.png")).unwrap(),
+        std::fs::read(rect.join("cam1/00000.png")).unwrap()
     );
 
     // (c) Bad input: each a clear error, exit 1, nothing written.
