@@ -205,7 +205,7 @@ pub fn triangulate_track(
             let p = t.point;
             positions[k][jn] = Some(DVec3::new(p.x, p.y, p.z));
             confidence[k][jn] = (1.0 - miss) * s * s / (s * s + rms * rms);
-            views[k][jn] = cams.len() as u8;
+            views[k][jn] = u8::try_from(cams.len()).unwrap_or(u8::MAX);
             residual_px[k][jn] = Some(rms);
             for e in &t.residual_px {
                 frame_sse += e * e;

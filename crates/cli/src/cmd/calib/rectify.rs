@@ -61,7 +61,11 @@ fn pick<'a>(
     let names: Vec<&str> = cams.iter().map(|c| c.0).collect();
     let (a, b) = match pair {
         Some(p) => match p.split_once(',') {
-            Some((a, b)) if !a.trim().is_empty() && a.trim() != b.trim() => (a.trim(), b.trim()),
+            Some((a, b))
+                if !a.trim().is_empty() && !b.trim().is_empty() && a.trim() != b.trim() =>
+            {
+                (a.trim(), b.trim())
+            }
             _ => return Err(usage("--pair needs two different camera names LEFT,RIGHT")),
         },
         None if cams.len() == 2 => (cams[0].0, cams[1].0),
