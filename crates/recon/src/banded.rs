@@ -97,6 +97,94 @@ pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]
     Some(())
 }
 
+/// `A·x = b` for a symmetric block-pentadiagonal `A` with dense blocks:
+/// `diag[t]` = A_{t,t}, `up1[t]` = A_{t,t+1}, `up2[t]` = A_{t,t+2} (the
+/// rigid stage's normal equations, whose frames couple through forward
+/// kinematics Jacobians rather than through multiples of the identity).
+/// `b` holds the right-hand side, frame-major, and receives `x`. `None`
+/// when `A` is not positive definite.
+pub fn solve_banded_blocks(
+    diag: &[DMatrix<f64>],
+    up1: &[DMatrix<f64>],
+    up2: &[DMatrix<f64>],
+    b: &mut [f64],
+) -> Option<()> {
+    let n = diag.len();
+    let m = diag.first().map_or(0, |d| d.nrows());
+    if n == 0 || m == 0 {
+        return Some(());
+    }
+    // A = L·Lᵀ with L lower block-banded: inv[t] = L_tt⁻¹, l1[t] = L_{t,t−1},
+    // l2[t] = L_{t,t−2} (empty where the frame does not exist).
+    let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let mut l1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let mut l2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let eye = DMatrix::<f64>::identity(m, m);
+    for t in 0..n {
+        let mut s = diag[t].clone();
+        // A_{t,t−2} = L_{t,t−2}·L_{t−2,t−2}ᵀ.
+        let a2 = if t >= 2 {
+            (&inv[t - 2] * &up2[t - 2]).transpose()
+        } else {
+            DMatrix::zeros(0, 0)
+        };
+        // A_{t,t−1} = L_{t,t−1}·L_{t−1,t−1}ᵀ + L_{t,t−2}·L_{t−1,t−2}ᵀ.
+        let a1 = if t >= 1 {
+            let mut x = up1[t - 1].clone();
+            if t >= 2 {
+                x -= &l1[t - 1] * a2.transpose();
+            }
+            (&inv[t - 1] * x).transpose()
+        } else {
+            DMatrix::zeros(0, 0)
+        };
+        if t >= 2 {
+            s -= &a2 * a2.transpose();
+        }
+        if t >= 1 {
+            s -= &a1 * a1.transpose();
+        }
+        let l = s.cholesky()?.unpack();
+        let mut li = eye.clone();
+        if !l.solve_lower_triangular_mut(&mut li) {
+            return None;
+        }
+        inv.push(li);
+        l1.push(a1);
+        l2.push(a2);
+    }
+    // Forward: L·y = b, in place.
+    let mut r = DVector::<f64>::zeros(m);
+    for t in 0..n {
+        r.copy_from_slice(&b[t * m..(t + 1) * m]);
+        if t >= 1 {
+            let prev = DVector::from_column_slice(&b[(t - 1) * m..t * m]);
+            r.gemv(-1.0, &l1[t], &prev, 1.0);
+        }
+        if t >= 2 {
+            let prev = DVector::from_column_slice(&b[(t - 2) * m..(t - 1) * m]);
+            r.gemv(-1.0, &l2[t], &prev, 1.0);
+        }
+        let y = &inv[t] * &r;
+        b[t * m..(t + 1) * m].copy_from_slice(y.as_slice());
+    }
+    // Back: Lᵀ·x = y, in place.
+    for t in (0..n).rev() {
+        r.copy_from_slice(&b[t * m..(t + 1) * m]);
+        if t + 1 < n {
+            let next = DVector::from_column_slice(&b[(t + 1) * m..(t + 2) * m]);
+            r.gemv_tr(-1.0, &l1[t + 1], &next, 1.0);
+        }
+        if t + 2 < n {
+            let next = DVector::from_column_slice(&b[(t + 2) * m..(t + 3) * m]);
+            r.gemv_tr(-1.0, &l2[t + 2], &next, 1.0);
+        }
+        let xt = inv[t].tr_mul(&r);
+        b[t * m..(t + 1) * m].copy_from_slice(xt.as_slice());
+    }
+    Some(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -136,6 +224,52 @@ mod tests {
         let rhs: Vec<f64> = (0..n * m).map(|_| rnd()).collect();
         let mut x = rhs.clone();
         solve_banded(&diag, &o1, &o2, &mut x).unwrap();
+        let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
+        for i in 0..n * m {
+            assert!(
+                (x[i] - want[i]).abs() < 1e-10,
+                "{i}: {} vs {}",
+                x[i],
+                want[i]
+            );
+        }
+    }
+    #[test]
+    fn dense_blocks_match_a_dense_solve() {
+        let (n, m) = (6, 5);
+        // A fixed, irregular fill: sin of distinct arguments.
+        let fill = |t: usize, k: usize| {
+            move |i: usize, j: usize| ((1 + t * 31 + k * 7 + i * 5 + j * 3) as f64).sin() * 0.5
+        };
+        let diag: Vec<DMatrix<f64>> = (0..n)
+            .map(|t| {
+                let a = DMatrix::from_fn(m, m, fill(t, 0));
+                &a * a.transpose() + DMatrix::identity(m, m) * 12.0
+            })
+            .collect();
+        let up1: Vec<DMatrix<f64>> = (0..n - 1)
+            .map(|t| DMatrix::from_fn(m, m, fill(t, 1)))
+            .collect();
+        let up2: Vec<DMatrix<f64>> = (0..n - 2)
+            .map(|t| DMatrix::from_fn(m, m, fill(t, 2)))
+            .collect();
+        let mut dense = DMatrix::<f64>::zeros(n * m, n * m);
+        for t in 0..n {
+            dense.view_mut((t * m, t * m), (m, m)).copy_from(&diag[t]);
+            for (d, up) in [(1, &up1), (2, &up2)] {
+                if t + d < n {
+                    dense
+                        .view_mut((t * m, (t + d) * m), (m, m))
+                        .copy_from(&up[t]);
+                    dense
+                        .view_mut(((t + d) * m, t * m), (m, m))
+                        .copy_from(&up[t].transpose());
+                }
+            }
+        }
+        let rhs: Vec<f64> = (0..n * m).map(|i| (i as f64 * 0.37).cos()).collect();
+        let mut x = rhs.clone();
+        solve_banded_blocks(&diag, &up1, &up2, &mut x).unwrap();
         let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
         for i in 0..n * m {
             assert!(

@@ -25,7 +25,10 @@
 //!   sequence solver picks the roots of the whole clip by dynamic
 //!   programming on a second-order smoothness cost, then refines all
 //!   frames at once (reprojection, rigid distances, acceleration) by
-//!   Gauss–Newton on block-banded normal equations.
+//!   Gauss–Newton on block-banded normal equations, and ends with a rigid
+//!   stage that refines the clip as poses of the skeleton (root position,
+//!   joint rotations), so bone lengths are exact and a BVH reproduces the
+//!   positions.
 //!
 //! # Entry points
 //! - [`observations`]: a `track2d` and a [`View`] → rays per frame.
@@ -62,6 +65,7 @@ mod key_depths;
 mod model;
 mod observe;
 mod ray_sphere;
+mod rigid;
 mod sequence;
 mod solve;
 pub mod synth;

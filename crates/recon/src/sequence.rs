@@ -18,6 +18,8 @@
 //!    acceleration (`accel_mps2`). Its normal equations are block banded in
 //!    time ([`crate::banded`]). This averages the 2D noise over frames,
 //!    which no frame-by-frame rule can.
+//! 4. **Rigid stage** ([`crate::rigid`], `rigid`): the same terms over poses
+//!    of the skeleton, so that the bones keep their lengths exactly.
 
 use crate::anatomy::violates;
 use crate::banded::solve_banded;
@@ -242,6 +244,10 @@ pub fn reconstruct_sequence(
         [true; 16],
         &mut rec.camera_points,
     );
+    // 4. The rigid stage: the same terms over skeleton poses.
+    if params.rigid {
+        crate::rigid::refine_rigid(raw, model, params, &mut rec.camera_points)?;
+    }
     rec.log.reprojection_rms_px = reprojection_rms_px(raw, &rec.camera_points);
     Ok(rec)
 }

@@ -65,6 +65,12 @@ pub struct ReconParams {
     /// Sequence solver: penalty of a root that breaks an anatomy rule, as
     /// an acceleration of this many m/s² in one frame `[O]`: 100.
     pub anatomy_penalty_mps2: f64,
+    /// Sequence solver: end with the rigid stage, which refines the clip as
+    /// poses of the skeleton so that every bone keeps its length and a BVH
+    /// reproduces the positions `[O]`: true.
+    pub rigid: bool,
+    /// Sequence solver: Gauss–Newton iterations of the rigid stage `[O]`: 6.
+    pub rigid_iterations: usize,
 }
 
 impl Default for ReconParams {
@@ -81,6 +87,8 @@ impl Default for ReconParams {
             accel_mps2: 100.0,
             refine_iterations: 6,
             anatomy_penalty_mps2: 100.0,
+            rigid: true,
+            rigid_iterations: 6,
         }
     }
 }

@@ -1,0 +1,509 @@
+//! The sequence solver's rigid final stage `[O]`, beyond the book: the
+//! whole clip refined in the skeleton's own parameters.
+//!
+//! The position refinement ([`crate::sequence`], step 3) holds the rigid
+//! distances softly (`sigma_bone_m`), so its joints are no pose of any
+//! skeleton, and the BVH fitted to them (spec 02 §3.12) lies centimetres
+//! away; holding them harder makes the fit to the 2D worse. Here every frame
+//! is a pose of the subject's vbhas16 skeleton (the [`BodyModel`]'s
+//! offsets): the root's position and the orientation of each of the 11
+//! joints that carry a child, started from `vbhas_motion::fit_vbhas16` of
+//! the position solution. The data terms are the position refinement's
+//! (reprojection through the camera weighted by the track's confidence,
+//! acceleration of every joint); the rigid distances need no term, forward
+//! kinematics keeps them exactly. So the positions written are the FK of a
+//! skeleton pose, and a BVH fitted to them reproduces them.
+//!
+//! A step moves each orientation by a rotation vector ω applied, in the
+//! camera frame, to the joint and everything below it: joint `k` moves by
+//! `δp_k = δt + Σ_i ω_i × (p_k − p_i)` over the rotated ancestors `i` of
+//! `k` (∂p_k/∂ω_i = −[p_k − p_i]×). Frames couple only through the
+//! acceleration term, so the Gauss–Newton normal equations are block
+//! pentadiagonal in time with 36×36 blocks
+//! ([`crate::banded::solve_banded_blocks`]). The twist of a one-child joint
+//! about its bone moves no joint; the Levenberg damping keeps that step
+//! finite, and it changes nothing written.
+
+use crate::banded::solve_banded_blocks;
+use crate::model::BodyModel;
+use crate::observe::Observations;
+use crate::solve::ReconParams;
+use crate::{ReconError, Result};
+use glam::{DMat3, DQuat, DVec3};
+use nalgebra::DMatrix;
+use vbhas_motion::{fit_vbhas16, fk_all, vbhas16_skeleton, Unit, VBHAS16_JOINTS, VBHAS16_PARENTS};
+
+/// Parameters of one frame: the root position (block 0) and a rotation
+/// vector for each joint with a child (blocks 1…11).
+const M: usize = 36;
+
+/// Which parameter block turns each joint's children, and which blocks move
+/// each joint.
+struct Layout {
+    /// Block of each joint's orientation; `None` for leaves.
+    block: [Option<usize>; 16],
+    /// The rotated proper ancestors of each joint (each moves it).
+    ancestors: [Vec<usize>; 16],
+}
+
+impl Layout {
+    fn new() -> Layout {
+        let mut block = [None; 16];
+        let mut next = 1;
+        for (jn, b) in block.iter_mut().enumerate() {
+            if VBHAS16_PARENTS.contains(&Some(jn)) {
+                *b = Some(next);
+                next += 1;
+            }
+        }
+        debug_assert_eq!(3 * next, M);
+        let ancestors = std::array::from_fn(|jn| {
+            let mut up = Vec::new();
+            let mut at = VBHAS16_PARENTS[jn];
+            while let Some(a) = at {
+                up.push(a);
+                at = VBHAS16_PARENTS[a];
+            }
+            up
+        });
+        Layout { block, ancestors }
+    }
+}
+
+/// One frame's skeleton pose in the camera frame: the root's position and
+/// each joint's orientation (rest frame → camera; a leaf's is unused).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pose {
+    root: DVec3,
+    rot: [DQuat; 16],
+}
+
+/// Joint positions of `pose` (forward kinematics, vbhas16 order).
+fn fk(offsets: &[DVec3; 16], pose: &Pose) -> [DVec3; 16] {
+    let mut p = [pose.root; 16];
+    for k in 1..16 {
+        if let Some(parent) = VBHAS16_PARENTS[k] {
+            p[k] = p[parent] + pose.rot[parent] * offsets[k];
+        }
+    }
+    p
+}
+
+/// `pose` moved by `step` (this frame's `M` parameters, module doc): each
+/// joint's orientation turned by its own increment and its ancestors'.
+fn retract(layout: &Layout, pose: &Pose, step: &[f64]) -> Pose {
+    let mut turn = [DQuat::IDENTITY; 16];
+    let mut rot = pose.rot;
+    for k in 0..16 {
+        let above = VBHAS16_PARENTS[k].map_or(DQuat::IDENTITY, |p| turn[p]);
+        let own = layout.block[k].map_or(DQuat::IDENTITY, |b| {
+            DQuat::from_scaled_axis(DVec3::from_slice(&step[3 * b..3 * b + 3]))
+        });
+        turn[k] = own * above;
+        rot[k] = (turn[k] * pose.rot[k]).normalize();
+    }
+    Pose {
+        root: pose.root + DVec3::from_slice(&step[..3]),
+        rot,
+    }
+}
+
+/// `[v]×`: the matrix of `w ↦ v × w`.
+fn cross_matrix(v: DVec3) -> DMat3 {
+    DMat3::from_cols(
+        DVec3::new(0.0, v.z, -v.y),
+        DVec3::new(-v.z, 0.0, v.x),
+        DVec3::new(v.y, -v.x, 0.0),
+    )
+}
+
+/// The blocks that move joint `k` of positions `p`, with ∂p_k/∂block:
+/// the identity for the root position, −[p_k − p_i]× for ancestor `i`.
+fn jacobian(layout: &Layout, p: &[DVec3; 16], k: usize) -> Vec<(usize, DMat3)> {
+    let mut out = Vec::with_capacity(1 + layout.ancestors[k].len());
+    out.push((0, DMat3::IDENTITY));
+    for &i in &layout.ancestors[k] {
+        if let Some(b) = layout.block[i] {
+            out.push((b, cross_matrix(p[i] - p[k])));
+        }
+    }
+    out
+}
+
+/// Adds the 3×3 `m` at block (bu, bv) of `h`.
+fn add_block(h: &mut DMatrix<f64>, bu: usize, bv: usize, m: &DMat3) {
+    for c in 0..3 {
+        let col = m.col(c);
+        for r in 0..3 {
+            h[(3 * bu + r, 3 * bv + c)] += col[r];
+        }
+    }
+}
+
+/// Residual weights: the position refinement's (`√w·f/σ_px` per joint,
+/// `1/σ_acc` per acceleration).
+struct Weights {
+    reproj: Vec<[f64; 16]>,
+    acc: f64,
+}
+
+/// `½Σr²` of positions `pts`.
+fn cost(obs: &Observations, w: &Weights, pts: &[[DVec3; 16]]) -> f64 {
+    let mut c = 0.0;
+    for (k, p) in pts.iter().enumerate() {
+        for (jn, &x) in p.iter().enumerate() {
+            if let Some(r) = obs.rays[k][jn] {
+                if x.z <= 1e-9 {
+                    return f64::INFINITY;
+                }
+                let s = w.reproj[k][jn];
+                c += s * s * ((x.x / x.z - r.x).powi(2) + (x.y / x.z - r.y).powi(2));
+            }
+        }
+        if k >= 1 && k + 1 < pts.len() {
+            for jn in 0..16 {
+                c += w.acc.powi(2)
+                    * (pts[k + 1][jn] - 2.0 * p[jn] + pts[k - 1][jn]).length_squared();
+            }
+        }
+    }
+    0.5 * c
+}
+
+/// The starting poses: `fit_vbhas16` of `pts` on the model's skeleton, in
+/// the camera frame (the fit is frame-free: Kabsch at Root and Chest,
+/// swings on one-child joints).
+fn initial_poses(model: &BodyModel, pts: &[[DVec3; 16]], frame_time: f64) -> Result<Vec<Pose>> {
+    let mut skeleton = vbhas16_skeleton(1.0, Unit::M)?;
+    let mut node = [0usize; 16];
+    for (k, name) in VBHAS16_JOINTS.iter().enumerate() {
+        node[k] = skeleton
+            .index_of(name)
+            .ok_or_else(|| ReconError::invalid(format!("vbhas16 skeleton lacks {name}")))?;
+        if k > 0 {
+            skeleton.joints[node[k]].offset = model.offsets[k];
+        }
+    }
+    let motion = fit_vbhas16(&skeleton, pts, frame_time)?;
+    let nodes = skeleton.joints.len();
+    Ok(fk_all(&motion)
+        .chunks_exact(nodes)
+        .map(|row| Pose {
+            root: row[node[0]].position,
+            rot: node.map(|i| row[i].rotation),
+        })
+        .collect())
+}
+
+/// Replaces the camera-frame positions `pts` by the FK of the skeleton
+/// poses that best fit `obs` (module doc); returns the Gauss–Newton
+/// iterations taken.
+///
+/// # Errors
+/// [`ReconError::Motion`] when a position is not finite.
+pub(crate) fn refine_rigid(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    pts: &mut [[DVec3; 16]],
+) -> Result<usize> {
+    let n = pts.len();
+    if n == 0 {
+        return Ok(0);
+    }
+    let dt = 1.0 / obs.fps;
+    let w = Weights {
+        reproj: obs
+            .weight
+            .iter()
+            .map(|ws| ws.map(|x| x.sqrt() * obs.focal_px / params.sigma_px))
+            .collect(),
+        acc: if n >= 3 {
+            1.0 / (params.accel_mps2 * dt * dt)
+        } else {
+            0.0
+        },
+    };
+    let layout = Layout::new();
+    let mut poses = initial_poses(model, pts, dt)?;
+    let mut cur: Vec<[DVec3; 16]> = poses.iter().map(|q| fk(&model.offsets, q)).collect();
+    let mut current = cost(obs, &w, &cur);
+    let mut lambda = 1e-4;
+    let wa2 = w.acc * w.acc;
+    let mut iterations = 0;
+    'outer: for _ in 0..params.rigid_iterations {
+        iterations += 1;
+        let jac: Vec<Vec<Vec<(usize, DMat3)>>> = cur
+            .iter()
+            .map(|p| (0..16).map(|k| jacobian(&layout, p, k)).collect())
+            .collect();
+        let mut diag = vec![DMatrix::<f64>::zeros(M, M); n];
+        let mut up1 = vec![DMatrix::<f64>::zeros(M, M); n.saturating_sub(1)];
+        let mut up2 = vec![DMatrix::<f64>::zeros(M, M); n.saturating_sub(2)];
+        let mut g = vec![0.0; n * M];
+        for k in 0..n {
+            for jn in 0..16 {
+                let Some(r) = obs.rays[k][jn] else { continue };
+                let x = cur[k][jn];
+                let s2 = w.reproj[k][jn].powi(2);
+                let iz = 1.0 / x.z;
+                let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
+                let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
+                let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
+                // Rows of ∂(u, v)/∂block: Jᵀ·ju and Jᵀ·jv.
+                let rows: Vec<(usize, DVec3, DVec3)> = jac[k][jn]
+                    .iter()
+                    .map(|(b, m)| (*b, m.transpose() * ju, m.transpose() * jv))
+                    .collect();
+                for &(bu, au, av) in &rows {
+                    let gb = s2 * (au * ru + av * rv);
+                    for i in 0..3 {
+                        g[k * M + 3 * bu + i] += gb[i];
+                    }
+                    for &(bv, cu, cv) in &rows {
+                        let outer = (outer(au, cu) + outer(av, cv)) * s2;
+                        add_block(&mut diag[k], bu, bv, &outer);
+                    }
+                }
+            }
+        }
+        // Acceleration of each joint about frame c: frames c−1, c, c+1
+        // with weights 1, −2, 1.
+        for c in 1..n.saturating_sub(1) {
+            let trio = [(c - 1, 1.0), (c, -2.0), (c + 1, 1.0)];
+            for jn in 0..16 {
+                let d = cur[c + 1][jn] - 2.0 * cur[c][jn] + cur[c - 1][jn];
+                for &(fa, ca) in &trio {
+                    for (ua, ja) in &jac[fa][jn] {
+                        let gb = ja.transpose() * d * (wa2 * ca);
+                        for i in 0..3 {
+                            g[fa * M + 3 * ua + i] += gb[i];
+                        }
+                        for &(fb, cb) in trio.iter().filter(|(fb, _)| *fb >= fa) {
+                            let h = match fb - fa {
+                                0 => &mut diag[fa],
+                                1 => &mut up1[fa],
+                                _ => &mut up2[fa],
+                            };
+                            for (ub, jb) in &jac[fb][jn] {
+                                add_block(h, *ua, *ub, &(ja.transpose() * *jb * (wa2 * ca * cb)));
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for _ in 0..6 {
+            let damped: Vec<DMatrix<f64>> = diag
+                .iter()
+                .map(|h| {
+                    let mut d = h.clone();
+                    for i in 0..M {
+                        d[(i, i)] += lambda * h[(i, i)].max(1e-9);
+                    }
+                    d
+                })
+                .collect();
+            let mut step: Vec<f64> = g.iter().map(|v| -v).collect();
+            if solve_banded_blocks(&damped, &up1, &up2, &mut step).is_none() {
+                lambda *= 10.0;
+                continue;
+            }
+            let trial: Vec<Pose> = poses
+                .iter()
+                .enumerate()
+                .map(|(k, q)| retract(&layout, q, &step[k * M..(k + 1) * M]))
+                .collect();
+            let trial_pts: Vec<[DVec3; 16]> = trial.iter().map(|q| fk(&model.offsets, q)).collect();
+            let c = cost(obs, &w, &trial_pts);
+            if c < current {
+                let gain = (current - c) / current.max(1e-300);
+                poses = trial;
+                cur = trial_pts;
+                current = c;
+                lambda = (lambda * 0.3).max(1e-9);
+                if gain < 1e-10 {
+                    break 'outer;
+                }
+                continue 'outer;
+            }
+            lambda *= 10.0;
+        }
+        break;
+    }
+    pts.copy_from_slice(&cur);
+    Ok(iterations)
+}
+
+/// `a·bᵀ`.
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::j;
+
+    /// A pose with every orientation turned a little differently.
+    fn some_pose(root: DVec3) -> Pose {
+        Pose {
+            root,
+            rot: std::array::from_fn(|k| {
+                DQuat::from_scaled_axis(DVec3::new(0.3 * k as f64, -0.2, 0.1 * (k % 3) as f64))
+                    .normalize()
+            }),
+        }
+    }
+
+    fn model() -> BodyModel {
+        let s = vbhas16_skeleton(1.75, Unit::M).unwrap();
+        BodyModel::from_skeleton(&s).unwrap()
+    }
+
+    #[test]
+    fn fk_jacobian_matches_finite_differences() {
+        let layout = Layout::new();
+        let m = model();
+        let pose = some_pose(DVec3::new(0.1, -0.2, 4.0));
+        let p = fk(&m.offsets, &pose);
+        let h = 1e-6;
+        for param in 0..M {
+            let mut step = [0.0; M];
+            step[param] = h;
+            let plus = fk(&m.offsets, &retract(&layout, &pose, &step));
+            step[param] = -h;
+            let minus = fk(&m.offsets, &retract(&layout, &pose, &step));
+            for k in 0..16 {
+                let numeric = (plus[k] - minus[k]) / (2.0 * h);
+                let mut analytic = DVec3::ZERO;
+                for (b, jm) in jacobian(&layout, &p, k) {
+                    if b == param / 3 {
+                        analytic += jm.col(param % 3);
+                    }
+                }
+                assert!(
+                    (numeric - analytic).length() < 1e-8,
+                    "joint {k}, parameter {param}: {numeric} vs {analytic}"
+                );
+            }
+        }
+        // Leaves carry no block; the wrist hangs from four rotated joints.
+        assert_eq!(layout.block[j::L_WRIST], None);
+        assert_eq!(jacobian(&layout, &p, j::L_WRIST).len(), 5);
+    }
+    /// 30 frames of CMU 131_01 (30 fps) seen from 4 m: its scene and the
+    /// observations of `truth` (world positions) through its camera.
+    fn clip_scene() -> crate::synth::Scene {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/cmu-misc/131_01.bvh"
+        );
+        let m = vbhas_motion::read_bvh(path.as_ref(), Default::default())
+            .and_then(|m| m.resample(30.0))
+            .and_then(|m| m.slice(0, 30))
+            .unwrap();
+        crate::synth::scene(&m, 4.0, 0.0, 50.0).unwrap()
+    }
+
+    fn observe(sc: &crate::synth::Scene, world: &[[DVec3; 16]]) -> Observations {
+        let track = crate::synth::project(world, &sc.view, 30.0);
+        crate::observe::observations(&track, None, &sc.view).unwrap()
+    }
+
+    fn to_cam(sc: &crate::synth::Scene, world: &[[DVec3; 16]]) -> Vec<[DVec3; 16]> {
+        let (r, t) = sc.view.cam_from_world();
+        world.iter().map(|p| p.map(|x| r * x + t)).collect()
+    }
+
+    /// Largest distance between matching joints, metres.
+    fn max_gap(a: &[[DVec3; 16]], b: &[[DVec3; 16]]) -> f64 {
+        a.iter()
+            .zip(b)
+            .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| x.distance(*y)))
+            .fold(0.0, f64::max)
+    }
+
+    /// A deterministic, non-rigid disturbance of up to `size` metres per
+    /// coordinate.
+    fn disturb(pts: &[[DVec3; 16]], size: f64) -> Vec<[DVec3; 16]> {
+        pts.iter()
+            .enumerate()
+            .map(|(k, p)| {
+                std::array::from_fn(|jn| {
+                    let a = (k * 16 + jn) as f64;
+                    p[jn] + DVec3::new((a * 1.3).sin(), (a * 2.1).cos(), (a * 0.7).sin()) * size
+                })
+            })
+            .collect()
+    }
+
+    /// Largest change of any bone's length over the frames, metres.
+    fn bone_spread(pts: &[[DVec3; 16]]) -> f64 {
+        (1..16)
+            .map(|k| {
+                let parent = VBHAS16_PARENTS[k].unwrap();
+                let lens = pts.iter().map(|p| p[k].distance(p[parent]));
+                let (lo, hi) = lens.fold((f64::MAX, 0.0f64), |(lo, hi), l| (lo.min(l), hi.max(l)));
+                hi - lo
+            })
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn noise_free_clip_stays_exact() {
+        // One real pose gliding at 1 m/s: exact 2D and no acceleration, so
+        // the truth is the cost's zero; started on it or 2 cm off (and not
+        // rigid), the stage ends on it. From 2 cm, bones near the plane
+        // across their ray converge slowly (about 18 iterations).
+        let sc = clip_scene();
+        let world: Vec<[DVec3; 16]> = (0..30)
+            .map(|k| sc.truth[0].map(|x| x + DVec3::new(k as f64 / 30.0, 0.0, 0.0)))
+            .collect();
+        let obs = observe(&sc, &world);
+        let truth = to_cam(&sc, &world);
+        let params = ReconParams {
+            rigid_iterations: 30,
+            ..Default::default()
+        };
+        for start in [truth.clone(), disturb(&truth, 0.02)] {
+            let mut pts = start;
+            refine_rigid(&obs, &sc.model, &params, &mut pts).unwrap();
+            let gap = max_gap(&pts, &truth);
+            assert!(gap <= 1e-6, "{gap} m from the truth");
+        }
+    }
+
+    #[test]
+    fn non_rigid_input_comes_out_rigid() {
+        // The real clip with exact 2D, started from the truth disturbed by
+        // up to 2 cm per coordinate: bones come out of one length each, the
+        // skeleton's, and on the optimum reached from the truth itself
+        // (which the acceleration term pulls about 3 mm off it).
+        let sc = clip_scene();
+        let obs = observe(&sc, &sc.truth);
+        let truth = to_cam(&sc, &sc.truth);
+        let params = ReconParams::default();
+        let mut optimum = truth.clone();
+        refine_rigid(&obs, &sc.model, &params, &mut optimum).unwrap();
+        let mut pts = disturb(&truth, 0.02);
+        assert!(bone_spread(&pts) > 0.02);
+        refine_rigid(&obs, &sc.model, &params, &mut pts).unwrap();
+        let spread = bone_spread(&pts);
+        assert!(spread < 1e-9, "bone lengths vary by {spread} m");
+        for k in 1..16 {
+            let len = pts[0][k].distance(pts[0][VBHAS16_PARENTS[k].unwrap()]);
+            assert!((len - sc.model.bone[k]).abs() < 1e-9, "bone {k}: {len} m");
+        }
+        let mean = |a: &[[DVec3; 16]], b: &[[DVec3; 16]]| {
+            a.iter()
+                .zip(b)
+                .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| x.distance(*y)))
+                .sum::<f64>()
+                / (16 * a.len()) as f64
+        };
+        let (off, bias) = (mean(&pts, &optimum), mean(&optimum, &truth));
+        assert!(off < 1e-4, "{:.3} mm from the optimum", off * 1e3);
+        assert!(bias < 5e-3, "optimum {:.2} mm from the truth", bias * 1e3);
+    }
+}
