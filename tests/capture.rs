@@ -1,6 +1,6 @@
 //! End-to-end tests of `vbhas capture` (issue 7 item 4): video to BVH in
 //! one run equals `vbhas track | vbhas recon -`; the BVH it writes, read
-//! back, reproduces the 3D joints it wrote; the captured motion is measured
+//! back, reproduces the 3D joints it wrote, whose bones keep their lengths; the captured motion is measured
 //! against the render's exact 3D truth; and a failing half writes nothing.
 //!
 //! The clip is 45 frames of CMU 131_03 (hop) at 640×480, natural look on
@@ -12,7 +12,7 @@ mod util;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use util::{fixture, render_following, scratch, vbhas};
+use util::{bone_length_spread_m, fixture, max_joint_gap_m, render_following, scratch, vbhas};
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::{read_bvh, BvhReadOptions, Labels, Points3d, Track2d};
 
@@ -114,17 +114,10 @@ fn capture_is_track_piped_into_recon() {
     assert_eq!(read(&piped_points), read(&points));
 }
 
-/// Issue 7 item 6: the written BVH, re-read, reproduces the points3d
-/// capture wrote to 1 mm, and through the tracker's own 2D (true skeleton
-/// and camera) the sequence solver reaches MPJPE ≤ 40 mm and PA-MPJPE ≤
-/// 30 mm. Not met yet: the sequence solver holds bone lengths softly
-/// (`sigma_bone_m`), and the tracker drifts after about 30 frames; on this
-/// clip the BVH lies 23 mm from its points3d and 200 mm from the truth.
-#[test]
-#[ignore = "issue 7 item 6 not met: BVH vs its points3d 23 mm, MPJPE ~200 mm through the tracker"]
-fn captured_bvh_matches_its_points_and_the_truth() {
-    let dir = scratch();
-    let (bvh, _, points) = capture(dir.path());
+/// The capture's BVH re-read, its points3d and the render's truth, as
+/// vbhas16 joints (45 frames).
+fn captured_joints(out: &Path) -> (Joints3d, Joints3d, Joints3d) {
+    let (bvh, _, points) = capture(out);
     let (_, frames, _) = clip();
     let motion = read_bvh(&bvh, BvhReadOptions::default()).unwrap();
     assert_eq!(motion.frames(), 45);
@@ -133,27 +126,54 @@ fn captured_bvh_matches_its_points_and_the_truth() {
     let truth = Joints3d::from_points3d(
         &Points3d::from_json(&read(&frames.join("truth.points3d.json"))).unwrap(),
     );
-    let fit = eval_3d(&written, &from_bvh, None).unwrap();
-    let bvh_vs_truth = eval_3d(&truth, &from_bvh, None).unwrap();
-    let points_vs_truth = eval_3d(&truth, &written, None).unwrap();
-    let fit_mm = fit.mpjpe_mm.unwrap();
+    (from_bvh, written, truth)
+}
+
+/// Issue 7 item 6: the written BVH, re-read, reproduces the points3d
+/// capture wrote to 1 mm (every joint, every frame, no alignment), and the
+/// points3d's bone lengths are constant: the sequence solver's rigid stage
+/// makes its positions a pose of the skeleton the BVH carries.
+#[test]
+fn captured_bvh_reproduces_its_points_with_constant_bones() {
+    let dir = scratch();
+    let (from_bvh, written, _) = captured_joints(dir.path());
+    let gap_mm = max_joint_gap_m(&written, &from_bvh) * 1e3;
+    let spread_m = bone_length_spread_m(&written);
     eprintln!(
-        "131_03 0:45 capture: BVH vs its points3d mpjpe {:.2} mm; vs truth: BVH mpjpe {:.1} mm \
-         pa {:.1} mm, points3d mpjpe {:.1} mm pa {:.1} mm",
-        fit_mm,
-        bvh_vs_truth.mpjpe_mm.unwrap(),
-        bvh_vs_truth.pa_mpjpe_mm.unwrap(),
-        points_vs_truth.mpjpe_mm.unwrap(),
-        points_vs_truth.pa_mpjpe_mm.unwrap(),
+        "131_03 0:45 capture: BVH vs its points3d at most {gap_mm:.4} mm; \
+         bone lengths vary by at most {spread_m:.2e} m"
     );
     assert!(
-        fit_mm <= 1.0,
-        "the BVH reproduces its points3d to {:.2} mm",
-        fit_mm
+        gap_mm <= 1.0,
+        "the BVH lies {gap_mm:.3} mm from its points3d"
     );
+    assert!(
+        spread_m <= 1e-6,
+        "a bone's length varies by {spread_m:.2e} m"
+    );
+}
+
+/// Issue 7 item 6: through the tracker's own 2D (true skeleton and camera)
+/// the sequence solver reaches MPJPE ≤ 40 mm and PA-MPJPE ≤ 30 mm. Not met:
+/// the tracker drifts after about 30 frames of this clip; measured
+/// 2026-12-13, BVH and points3d alike, MPJPE 144.8 mm and PA 121.0 mm (167.0
+/// and 131.4 mm for the BVH without the rigid stage).
+#[test]
+#[ignore = "issue 7 item 6 not met: MPJPE 145 mm, PA 121 mm through the tracker"]
+fn captured_bvh_matches_the_truth() {
+    let dir = scratch();
+    let (from_bvh, written, truth) = captured_joints(dir.path());
+    let bvh_vs_truth = eval_3d(&truth, &from_bvh, None).unwrap();
+    let points_vs_truth = eval_3d(&truth, &written, None).unwrap();
     let (mpjpe, pa) = (
         bvh_vs_truth.mpjpe_mm.unwrap(),
         bvh_vs_truth.pa_mpjpe_mm.unwrap(),
+    );
+    eprintln!(
+        "131_03 0:45 capture vs truth: BVH mpjpe {mpjpe:.1} mm pa {pa:.1} mm, points3d mpjpe \
+         {:.1} mm pa {:.1} mm",
+        points_vs_truth.mpjpe_mm.unwrap(),
+        points_vs_truth.pa_mpjpe_mm.unwrap(),
     );
     assert!(
         mpjpe <= 40.0 && pa <= 30.0,

@@ -6,7 +6,7 @@
 mod util;
 
 use std::path::Path;
-use util::{fixture, motion, scratch, vbhas};
+use util::{bone_length_spread_m, fixture, max_joint_gap_m, motion, scratch, vbhas};
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::camera::CameraDocument;
 use vbhas_motion::{Points3d, Track2d};
@@ -83,9 +83,14 @@ fn recon_lifts_exact_2d_back_to_the_truth() {
         .success();
     let m = vbhas_motion::read_bvh(&bvh, vbhas_motion::BvhReadOptions::default()).unwrap();
     assert_eq!(m.frames(), 120);
+    // The rigid stage: the points are a pose of the skeleton, so its BVH
+    // reproduces them (no alignment) and every bone keeps its length.
     let fk = Joints3d::from_motion(&m, None).unwrap();
-    let r = eval_3d(&Joints3d::from_points3d(&p), &fk, None).unwrap();
-    assert!(r.mpjpe_mm.unwrap() < 1.0, "BVH fit {:?} mm", r.mpjpe_mm);
+    let written = Joints3d::from_points3d(&p);
+    let gap = max_joint_gap_m(&written, &fk);
+    assert!(gap < 1e-3, "BVH fit {:.3} mm", gap * 1e3);
+    let spread = bone_length_spread_m(&written);
+    assert!(spread <= 1e-6, "bone lengths vary by {spread:.2e} m");
     let log: serde_json::Value = serde_json::from_slice(&std::fs::read(&log).unwrap()).unwrap();
     assert_eq!(log["vbhas"], "recon_log");
     assert_eq!(log["solver"], "sequence");

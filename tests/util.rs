@@ -90,3 +90,40 @@ pub fn render_following(
         .success();
     (frames, cam)
 }
+
+/// The largest distance, metres, between a joint of `a` and the same joint
+/// of `b` over every frame both know (issue 7 item 6: a BVH against the
+/// points3d it was fitted to, with no alignment).
+pub fn max_joint_gap_m(a: &vbhas_eval::Joints3d, b: &vbhas_eval::Joints3d) -> f64 {
+    assert_eq!(a.frames.len(), b.frames.len(), "frame counts");
+    let mut max = 0.0f64;
+    for (fa, fb) in a.frames.iter().zip(&b.frames) {
+        for (name, pa) in a.names.iter().zip(fa) {
+            let j = b.index(name).unwrap_or_else(|| panic!("no joint {name}"));
+            if let (Some(x), Some(y)) = (pa, fb[j]) {
+                max = max.max(x.distance(y));
+            }
+        }
+    }
+    max
+}
+
+/// The largest change of any bone's length over the frames, metres, from
+/// the positions themselves (a rigid skeleton's is zero).
+pub fn bone_length_spread_m(p: &vbhas_eval::Joints3d) -> f64 {
+    let mut max = 0.0f64;
+    for (j, parent) in p.parents.iter().enumerate() {
+        let Some(parent) = *parent else { continue };
+        let lens: Vec<f64> = p
+            .frames
+            .iter()
+            .filter_map(|f| Some(f[j]?.distance(f[parent]?)))
+            .collect();
+        let lo = lens.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = lens.iter().copied().fold(0.0, f64::max);
+        if !lens.is_empty() {
+            max = max.max(hi - lo);
+        }
+    }
+    max
+}

@@ -1,15 +1,22 @@
 //! Accuracy of both solvers on real CMU motions (issue 7 item 6): exact 2D,
 //! 2D with 2 px of noise, and the default skeleton with no focal length.
+//! The sequence solver runs without its rigid stage (`seq-soft`) and with
+//! it (`sequence`, the default). Each result is also fitted to its skeleton
+//! and written as a BVH in centimetres, as `vbhas recon` does; that BVH,
+//! re-read, is measured against the truth and against the positions it
+//! was fitted to (`BVH-pts`: mean / max, mm).
 //! `tools/recon_report.sh` runs it on the four clips, full length.
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
-//! [--distance 4] [--azimuth 0]`.
+//! [--distance 4] [--azimuth 0] [--accel 100] [--iterations 6]
+//! [--rigid-iterations 6]`.
 
 use glam::DVec3;
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::{
-    read_asf_amc, read_bvh, vbhas16_skeleton, AsfReadOptions, BvhReadOptions, Unit,
+    bvh_bytes, fit_vbhas16, parse_bvh, read_asf_amc, read_bvh, retarget_vbhas16, vbhas16_skeleton,
+    AsfReadOptions, BvhReadOptions, Skeleton, Unit,
 };
 use vbhas_recon::synth::{add_noise, scene};
 use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
@@ -59,6 +66,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(a) = get("--iterations") {
         params.refine_iterations = a.parse()?;
     }
+    if let Some(a) = get("--rigid-iterations") {
+        params.rigid_iterations = a.parse()?;
+    }
     let name = clip
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -69,48 +79,85 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         sc.view.camera.intrinsics.fx
     );
     println!(
-        "{:<34} {:>10} {:>10} {:>10} {:>9}",
-        "case", "solver", "MPJPE mm", "PA mm", "secs"
+        "{:<34} {:>9} {:>9} {:>7} {:>9} {:>7} {:>13} {:>7}",
+        "case", "solver", "MPJPE mm", "PA mm", "BVH MPJPE", "BVH PA", "BVH-pts mm", "secs"
     );
     let noisy = add_noise(&sc.track, 2.0, 1);
     // Default skeleton, no focal length: the 50° HFOV fallback (the truth
     // camera is also 50°) and the default camera→world mapping; PA-MPJPE
     // is what compares, as the world frames differ.
-    let default_model = BodyModel::from_skeleton(&vbhas16_skeleton(1.75, Unit::M)?)?;
+    let default_skeleton = vbhas16_skeleton(1.75, Unit::M)?;
+    let default_model = BodyModel::from_skeleton(&default_skeleton)?;
+    let true_skeleton = retarget_vbhas16(&motion, None)?.skeleton;
     let fallback = View::focal_only(sc.view.camera.intrinsics.fx, [640, 480]);
-    let cases: [(&str, &vbhas_motion::Track2d, &BodyModel, &View); 3] = [
+    type Case<'a> = (
+        &'a str,
+        &'a vbhas_motion::Track2d,
+        &'a BodyModel,
+        &'a Skeleton,
+        &'a View,
+    );
+    let cases: [Case; 3] = [
         (
             "exact 2D, true skeleton+camera",
             &sc.track,
             &sc.model,
+            &true_skeleton,
             &sc.view,
         ),
         (
             "2 px noise, true skeleton+camera",
             &noisy,
             &sc.model,
+            &true_skeleton,
             &sc.view,
         ),
         (
             "2 px noise, default skel, no f",
             &noisy,
             &default_model,
+            &default_skeleton,
             &fallback,
         ),
     ];
-    for (label, track, model, view) in cases {
+    let soft = ReconParams {
+        rigid: false,
+        ..params.clone()
+    };
+    for (label, track, model, skeleton, view) in cases {
         let obs = observations(track, None, view)?;
-        for solver in [Solver::Book, Solver::Sequence] {
+        for (solver, name, p) in [
+            (Solver::Book, "book", &params),
+            (Solver::Sequence, "seq-soft", &soft),
+            (Solver::Sequence, "sequence", &params),
+        ] {
             let t0 = std::time::Instant::now();
-            let rec = reconstruct(solver, &obs, view, model, None, &params)?;
+            let rec = reconstruct(solver, &obs, view, model, None, p)?;
             let secs = t0.elapsed().as_secs_f64();
-            let result = joints(&rec.world_points(view), fps);
+            let world = rec.world_points(view);
+            let result = joints(&world, fps);
             let r = eval_3d(&truth, &result, None)?;
+            // What `vbhas recon -o x.bvh` writes, read back.
+            let fitted = fit_vbhas16(skeleton, &world, 1.0 / fps)?;
+            let bvh = parse_bvh(&bvh_bytes(&fitted.with_unit(Unit::Cm)), Default::default())?;
+            let from_bvh = Joints3d::from_motion(&bvh, None)?;
+            let b = eval_3d(&truth, &from_bvh, None)?;
+            let (mut sum, mut max) = (0.0, 0.0f64);
+            for (f, p) in from_bvh.frames.iter().zip(&world) {
+                for (x, y) in f.iter().zip(p) {
+                    let e = x.map_or(f64::NAN, |x| x.distance(*y));
+                    sum += e;
+                    max = max.max(e);
+                }
+            }
+            let gap_mm = 1e3 * sum / (16 * world.len()) as f64;
             println!(
-                "{label:<34} {:>10} {:>10.1} {:>10.1} {:>9.3}",
-                format!("{solver:?}").to_lowercase(),
+                "{label:<34} {name:>9} {:>9.1} {:>7.1} {:>9.1} {:>7.1} {:>13} {:>7.3}",
                 r.mpjpe_mm.unwrap_or(f64::NAN),
                 r.pa_mpjpe_mm.unwrap_or(f64::NAN),
+                b.mpjpe_mm.unwrap_or(f64::NAN),
+                b.pa_mpjpe_mm.unwrap_or(f64::NAN),
+                format!("{gap_mm:.4}/{:.4}", max * 1e3),
                 secs
             );
         }
