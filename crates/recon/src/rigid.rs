@@ -17,46 +17,60 @@
 //! A step moves each orientation by a rotation vector ω applied, in the
 //! camera frame, to the joint and everything below it: joint `k` moves by
 //! `δp_k = δt + Σ_i ω_i × (p_k − p_i)` over the rotated ancestors `i` of
-//! `k` (∂p_k/∂ω_i = −[p_k − p_i]×). Frames couple only through the
-//! acceleration term, so the Gauss–Newton normal equations are block
-//! pentadiagonal in time with 36×36 blocks
-//! ([`crate::banded::solve_banded_blocks`]). The twist of a one-child joint
-//! about its bone moves no joint; the Levenberg damping keeps that step
-//! finite, and it changes nothing written.
+//! `k` (∂p_k/∂ω_i = −[p_k − p_i]×). The parametrisation is minimal: Root
+//! and Chest, with three children each, turn freely (3 parameters), while a
+//! joint with one child only swings its bone (2 parameters, ω across the
+//! bone), since its twist moves no joint: 27 parameters a frame. Frames
+//! couple only through the acceleration term, so the Gauss–Newton normal
+//! equations are block pentadiagonal in time with 27×27 blocks
+//! ([`crate::banded::solve_banded_blocks`]).
 
 use crate::banded::solve_banded_blocks;
 use crate::model::BodyModel;
 use crate::observe::Observations;
 use crate::solve::ReconParams;
 use crate::{ReconError, Result};
-use glam::{DMat3, DQuat, DVec3};
+use glam::{DQuat, DVec3};
 use nalgebra::DMatrix;
 use vbhas_motion::{fit_vbhas16, fk_all, vbhas16_skeleton, Unit, VBHAS16_JOINTS, VBHAS16_PARENTS};
 
-/// Parameters of one frame: the root position (block 0) and a rotation
-/// vector for each joint with a child (blocks 1…11).
-const M: usize = 36;
+/// Parameters of one frame: the root position, then the rotation of each
+/// joint with children (module doc).
+const M: usize = 27;
 
-/// Which parameter block turns each joint's children, and which blocks move
-/// each joint.
+/// Where each joint's rotation parameters sit in a frame's `M`, and which
+/// rotations move each joint.
 struct Layout {
-    /// Block of each joint's orientation; `None` for leaves.
-    block: [Option<usize>; 16],
+    /// First parameter and count (3 for Root and Chest, 2 for a one-child
+    /// joint) of each joint's rotation; `None` for leaves.
+    params: [Option<(usize, usize)>; 16],
+    /// The only child of a one-child joint (its bone fixes the swing plane).
+    child: [Option<usize>; 16],
     /// The rotated proper ancestors of each joint (each moves it).
     ancestors: [Vec<usize>; 16],
 }
 
 impl Layout {
     fn new() -> Layout {
-        let mut block = [None; 16];
-        let mut next = 1;
-        for (jn, b) in block.iter_mut().enumerate() {
-            if VBHAS16_PARENTS.contains(&Some(jn)) {
-                *b = Some(next);
-                next += 1;
+        let mut params = [None; 16];
+        let mut child = [None; 16];
+        let mut next = 3;
+        for jn in 0..16 {
+            let kids: Vec<usize> = (0..16)
+                .filter(|&c| VBHAS16_PARENTS[c] == Some(jn))
+                .collect();
+            let dof = match kids.len() {
+                0 => continue,
+                1 => 2,
+                _ => 3,
+            };
+            if kids.len() == 1 {
+                child[jn] = Some(kids[0]);
             }
+            params[jn] = Some((next, dof));
+            next += dof;
         }
-        debug_assert_eq!(3 * next, M);
+        debug_assert_eq!(next, M);
         let ancestors = std::array::from_fn(|jn| {
             let mut up = Vec::new();
             let mut at = VBHAS16_PARENTS[jn];
@@ -66,7 +80,24 @@ impl Layout {
             }
             up
         });
-        Layout { block, ancestors }
+        Layout {
+            params,
+            child,
+            ancestors,
+        }
+    }
+
+    /// The rotation axes of each joint's parameters at positions `p`: the
+    /// camera axes, or two axes across a one-child joint's bone.
+    fn axes(&self, p: &[DVec3; 16]) -> [[DVec3; 3]; 16] {
+        std::array::from_fn(|jn| match self.child[jn] {
+            Some(c) => {
+                // A bone of no length turns nothing; any pair will do.
+                let (a, b) = (p[c] - p[jn]).normalize_or(DVec3::Z).any_orthonormal_pair();
+                [a, b, DVec3::ZERO]
+            }
+            None => [DVec3::X, DVec3::Y, DVec3::Z],
+        })
     }
 }
 
@@ -89,15 +120,17 @@ fn fk(offsets: &[DVec3; 16], pose: &Pose) -> [DVec3; 16] {
     p
 }
 
-/// `pose` moved by `step` (this frame's `M` parameters, module doc): each
-/// joint's orientation turned by its own increment and its ancestors'.
-fn retract(layout: &Layout, pose: &Pose, step: &[f64]) -> Pose {
+/// `pose` moved by `step` (this frame's `M` parameters on `axes`, module
+/// doc): each joint's orientation turned by its own increment and its
+/// ancestors'.
+fn retract(layout: &Layout, axes: &[[DVec3; 3]; 16], pose: &Pose, step: &[f64]) -> Pose {
     let mut turn = [DQuat::IDENTITY; 16];
     let mut rot = pose.rot;
     for k in 0..16 {
         let above = VBHAS16_PARENTS[k].map_or(DQuat::IDENTITY, |p| turn[p]);
-        let own = layout.block[k].map_or(DQuat::IDENTITY, |b| {
-            DQuat::from_scaled_axis(DVec3::from_slice(&step[3 * b..3 * b + 3]))
+        let own = layout.params[k].map_or(DQuat::IDENTITY, |(at, dof)| {
+            let w: DVec3 = (0..dof).map(|i| axes[k][i] * step[at + i]).sum();
+            DQuat::from_scaled_axis(w)
         });
         turn[k] = own * above;
         rot[k] = (turn[k] * pose.rot[k]).normalize();
@@ -108,36 +141,23 @@ fn retract(layout: &Layout, pose: &Pose, step: &[f64]) -> Pose {
     }
 }
 
-/// `[v]×`: the matrix of `w ↦ v × w`.
-fn cross_matrix(v: DVec3) -> DMat3 {
-    DMat3::from_cols(
-        DVec3::new(0.0, v.z, -v.y),
-        DVec3::new(-v.z, 0.0, v.x),
-        DVec3::new(v.y, -v.x, 0.0),
-    )
-}
-
-/// The blocks that move joint `k` of positions `p`, with ∂p_k/∂block:
-/// the identity for the root position, −[p_k − p_i]× for ancestor `i`.
-fn jacobian(layout: &Layout, p: &[DVec3; 16], k: usize) -> Vec<(usize, DMat3)> {
-    let mut out = Vec::with_capacity(1 + layout.ancestors[k].len());
-    out.push((0, DMat3::IDENTITY));
+/// The parameters that move joint `k` of positions `p`, each with
+/// ∂p_k/∂parameter: the axes for the root position, `a × (p_k − p_i)` for
+/// axis `a` of ancestor `i` (−[p_k − p_i]× applied to the axis).
+fn jacobian(
+    layout: &Layout,
+    axes: &[[DVec3; 3]; 16],
+    p: &[DVec3; 16],
+    k: usize,
+) -> Vec<(usize, DVec3)> {
+    let mut out = vec![(0, DVec3::X), (1, DVec3::Y), (2, DVec3::Z)];
     for &i in &layout.ancestors[k] {
-        if let Some(b) = layout.block[i] {
-            out.push((b, cross_matrix(p[i] - p[k])));
+        if let Some((at, dof)) = layout.params[i] {
+            let arm = p[k] - p[i];
+            out.extend((0..dof).map(|a| (at + a, axes[i][a].cross(arm))));
         }
     }
     out
-}
-
-/// Adds the 3×3 `m` at block (bu, bv) of `h`.
-fn add_block(h: &mut DMatrix<f64>, bu: usize, bv: usize, m: &DMat3) {
-    for c in 0..3 {
-        let col = m.col(c);
-        for r in 0..3 {
-            h[(3 * bu + r, 3 * bv + c)] += col[r];
-        }
-    }
 }
 
 /// Residual weights: the position refinement's (`√w·f/σ_px` per joint,
@@ -233,9 +253,11 @@ pub(crate) fn refine_rigid(
     let mut iterations = 0;
     'outer: for _ in 0..params.rigid_iterations {
         iterations += 1;
-        let jac: Vec<Vec<Vec<(usize, DMat3)>>> = cur
+        let axes: Vec<[[DVec3; 3]; 16]> = cur.iter().map(|p| layout.axes(p)).collect();
+        let jac: Vec<Vec<Vec<(usize, DVec3)>>> = cur
             .iter()
-            .map(|p| (0..16).map(|k| jacobian(&layout, p, k)).collect())
+            .zip(&axes)
+            .map(|(p, ax)| (0..16).map(|k| jacobian(&layout, ax, p, k)).collect())
             .collect();
         let mut diag = vec![DMatrix::<f64>::zeros(M, M); n];
         let mut up1 = vec![DMatrix::<f64>::zeros(M, M); n.saturating_sub(1)];
@@ -250,43 +272,36 @@ pub(crate) fn refine_rigid(
                 let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
                 let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
                 let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
-                // Rows of ∂(u, v)/∂block: Jᵀ·ju and Jᵀ·jv.
-                let rows: Vec<(usize, DVec3, DVec3)> = jac[k][jn]
+                // ∂(u, v)/∂parameter.
+                let rows: Vec<(usize, f64, f64)> = jac[k][jn]
                     .iter()
-                    .map(|(b, m)| (*b, m.transpose() * ju, m.transpose() * jv))
+                    .map(|&(i, d)| (i, ju.dot(d), jv.dot(d)))
                     .collect();
-                for &(bu, au, av) in &rows {
-                    let gb = s2 * (au * ru + av * rv);
-                    for i in 0..3 {
-                        g[k * M + 3 * bu + i] += gb[i];
-                    }
-                    for &(bv, cu, cv) in &rows {
-                        let outer = (outer(au, cu) + outer(av, cv)) * s2;
-                        add_block(&mut diag[k], bu, bv, &outer);
+                for &(i, au, av) in &rows {
+                    g[k * M + i] += s2 * (au * ru + av * rv);
+                    for &(i2, bu, bv) in &rows {
+                        diag[k][(i, i2)] += s2 * (au * bu + av * bv);
                     }
                 }
             }
         }
         // Acceleration of each joint about frame c: frames c−1, c, c+1
-        // with weights 1, −2, 1.
+        // with weights 1, −2, 1; blocks above the diagonal only.
         for c in 1..n.saturating_sub(1) {
             let trio = [(c - 1, 1.0), (c, -2.0), (c + 1, 1.0)];
             for jn in 0..16 {
                 let d = cur[c + 1][jn] - 2.0 * cur[c][jn] + cur[c - 1][jn];
                 for &(fa, ca) in &trio {
-                    for (ua, ja) in &jac[fa][jn] {
-                        let gb = ja.transpose() * d * (wa2 * ca);
-                        for i in 0..3 {
-                            g[fa * M + 3 * ua + i] += gb[i];
-                        }
+                    for &(ia, va) in &jac[fa][jn] {
+                        g[fa * M + ia] += wa2 * ca * va.dot(d);
                         for &(fb, cb) in trio.iter().filter(|(fb, _)| *fb >= fa) {
                             let h = match fb - fa {
                                 0 => &mut diag[fa],
                                 1 => &mut up1[fa],
                                 _ => &mut up2[fa],
                             };
-                            for (ub, jb) in &jac[fb][jn] {
-                                add_block(h, *ua, *ub, &(ja.transpose() * *jb * (wa2 * ca * cb)));
+                            for &(ib, vb) in &jac[fb][jn] {
+                                h[(ia, ib)] += wa2 * ca * cb * va.dot(vb);
                             }
                         }
                     }
@@ -312,7 +327,7 @@ pub(crate) fn refine_rigid(
             let trial: Vec<Pose> = poses
                 .iter()
                 .enumerate()
-                .map(|(k, q)| retract(&layout, q, &step[k * M..(k + 1) * M]))
+                .map(|(k, q)| retract(&layout, &axes[k], q, &step[k * M..(k + 1) * M]))
                 .collect();
             let trial_pts: Vec<[DVec3; 16]> = trial.iter().map(|q| fk(&model.offsets, q)).collect();
             let c = cost(obs, &w, &trial_pts);
@@ -333,11 +348,6 @@ pub(crate) fn refine_rigid(
     }
     pts.copy_from_slice(&cur);
     Ok(iterations)
-}
-
-/// `a·bᵀ`.
-fn outer(a: DVec3, b: DVec3) -> DMat3 {
-    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 #[cfg(test)]
@@ -367,31 +377,39 @@ mod tests {
         let m = model();
         let pose = some_pose(DVec3::new(0.1, -0.2, 4.0));
         let p = fk(&m.offsets, &pose);
+        let axes = layout.axes(&p);
         let h = 1e-6;
         for param in 0..M {
             let mut step = [0.0; M];
             step[param] = h;
-            let plus = fk(&m.offsets, &retract(&layout, &pose, &step));
+            let plus = fk(&m.offsets, &retract(&layout, &axes, &pose, &step));
             step[param] = -h;
-            let minus = fk(&m.offsets, &retract(&layout, &pose, &step));
+            let minus = fk(&m.offsets, &retract(&layout, &axes, &pose, &step));
             for k in 0..16 {
                 let numeric = (plus[k] - minus[k]) / (2.0 * h);
-                let mut analytic = DVec3::ZERO;
-                for (b, jm) in jacobian(&layout, &p, k) {
-                    if b == param / 3 {
-                        analytic += jm.col(param % 3);
-                    }
-                }
+                let analytic: DVec3 = jacobian(&layout, &axes, &p, k)
+                    .iter()
+                    .filter(|(i, _)| *i == param)
+                    .map(|(_, d)| *d)
+                    .sum();
                 assert!(
                     (numeric - analytic).length() < 1e-8,
                     "joint {k}, parameter {param}: {numeric} vs {analytic}"
                 );
             }
         }
-        // Leaves carry no block; the wrist hangs from four rotated joints.
-        assert_eq!(layout.block[j::L_WRIST], None);
-        assert_eq!(jacobian(&layout, &p, j::L_WRIST).len(), 5);
+        // Leaves carry no parameters; the wrist hangs from the root
+        // position and four rotated joints (Root, Chest: 3 each; shoulder,
+        // elbow: 2 each, their twist moving nothing).
+        assert_eq!(layout.params[j::L_WRIST], None);
+        assert_eq!(layout.params[j::CHEST].map(|x| x.1), Some(3));
+        assert_eq!(layout.params[j::L_ELBOW].map(|x| x.1), Some(2));
+        assert_eq!(
+            jacobian(&layout, &axes, &p, j::L_WRIST).len(),
+            3 + 3 + 3 + 2 + 2
+        );
     }
+
     /// 30 frames of CMU 131_01 (30 fps) seen from 4 m: its scene and the
     /// observations of `truth` (world positions) through its camera.
     fn clip_scene() -> crate::synth::Scene {
@@ -479,11 +497,16 @@ mod tests {
         // The real clip with exact 2D, started from the truth disturbed by
         // up to 2 cm per coordinate: bones come out of one length each, the
         // skeleton's, and on the optimum reached from the truth itself
-        // (which the acceleration term pulls about 3 mm off it).
+        // (which the acceleration term pulls about 3 mm off it). From so
+        // far (the position solution is within a millimetre of rigid) the
+        // default 6 iterations end 0.4 mm short; 12 reach it.
         let sc = clip_scene();
         let obs = observe(&sc, &sc.truth);
         let truth = to_cam(&sc, &sc.truth);
-        let params = ReconParams::default();
+        let params = ReconParams {
+            rigid_iterations: 12,
+            ..Default::default()
+        };
         let mut optimum = truth.clone();
         refine_rigid(&obs, &sc.model, &params, &mut optimum).unwrap();
         let mut pts = disturb(&truth, 0.02);

@@ -75,6 +75,19 @@ fn exact_2d_sequence_solver_resolves_every_ambiguity() {
             rec.log.reprojection_rms_px
         );
         assert!(rec.log.decisions.iter().any(|d| d.cue == Cue::Smoothness));
+        // The rigid stage: every bone at the skeleton's length in every frame.
+        for p in &rec.camera_points {
+            for (k, parent) in VBHAS16_PARENTS.iter().enumerate() {
+                if let Some(q) = parent {
+                    let err = (p[k].distance(p[*q]) - sc.model.bone[k]).abs();
+                    assert!(
+                        err < 1e-9,
+                        "{name}: bone {} off by {err} m",
+                        VBHAS16_JOINTS[k]
+                    );
+                }
+            }
+        }
     }
 }
 
