@@ -94,6 +94,7 @@ pub fn render_following(
 /// The largest distance, metres, between a joint of `a` and the same joint
 /// of `b` over every frame both know (issue 7 item 6: a BVH against the
 /// points3d it was fitted to, with no alignment).
+#[allow(dead_code)] // Only the recon and capture tests use it.
 pub fn max_joint_gap_m(a: &vbhas_eval::Joints3d, b: &vbhas_eval::Joints3d) -> f64 {
     assert_eq!(a.frames.len(), b.frames.len(), "frame counts");
     let mut max = 0.0f64;
@@ -110,6 +111,7 @@ pub fn max_joint_gap_m(a: &vbhas_eval::Joints3d, b: &vbhas_eval::Joints3d) -> f6
 
 /// The largest change of any bone's length over the frames, metres, from
 /// the positions themselves (a rigid skeleton's is zero).
+#[allow(dead_code)] // Only the recon and capture tests use it.
 pub fn bone_length_spread_m(p: &vbhas_eval::Joints3d) -> f64 {
     let mut max = 0.0f64;
     for (j, parent) in p.parents.iter().enumerate() {
