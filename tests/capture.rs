@@ -156,10 +156,10 @@ fn captured_bvh_reproduces_its_points_with_constant_bones() {
 /// Issue 7 item 6: through the tracker's own 2D (true skeleton and camera)
 /// the sequence solver reaches MPJPE ≤ 40 mm and PA-MPJPE ≤ 30 mm. Not met:
 /// the tracker drifts after about 30 frames of this clip; measured
-/// 2026-12-13, BVH and points3d alike, MPJPE 144.8 mm and PA 121.0 mm (167.0
+/// 2026-12-13, BVH and points3d alike, MPJPE 130.2 mm and PA 113.1 mm (167.0
 /// and 131.4 mm for the BVH without the rigid stage).
 #[test]
-#[ignore = "issue 7 item 6 not met: MPJPE 145 mm, PA 121 mm through the tracker"]
+#[ignore = "issue 7 item 6 not met: MPJPE 130 mm, PA 113 mm through the tracker"]
 fn captured_bvh_matches_the_truth() {
     let dir = scratch();
     let (from_bvh, written, truth) = captured_joints(dir.path());
