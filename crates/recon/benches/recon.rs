@@ -1,6 +1,7 @@
 //! Reconstruction speed (issue 7 item 7): frames per second of the book's
-//! solver and the sequence solver on 131_01 (30 fps, 249 frames), exact 2D
-//! and 2 px noise, true skeleton and camera.
+//! solver and the sequence solver (with and without its rigid stage) on
+//! 131_01 (30 fps, 249 frames), exact 2D and 2 px noise, true skeleton and
+//! camera.
 
 #![allow(missing_docs)] // criterion_group! generates an undocumented public fn
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -18,6 +19,11 @@ fn bench(c: &mut Criterion) {
         .expect("fixture");
     let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
     let params = ReconParams::default();
+    // The sequence solver without its rigid final stage.
+    let soft = ReconParams {
+        rigid: false,
+        ..params.clone()
+    };
     let mut g = c.benchmark_group("recon_131_01");
     g.sample_size(10);
     g.throughput(Throughput::Elements(sc.truth.len() as u64));
@@ -26,12 +32,14 @@ fn bench(c: &mut Criterion) {
         ("noise2px", add_noise(&sc.track, 2.0, 1)),
     ] {
         let obs = observations(&track, None, &sc.view).expect("observations");
-        for solver in [Solver::Book, Solver::Sequence] {
-            let id = BenchmarkId::new(format!("{solver:?}").to_lowercase(), label);
+        for (solver, name, p) in [
+            (Solver::Book, "book", &params),
+            (Solver::Sequence, "sequence-soft", &soft),
+            (Solver::Sequence, "sequence", &params),
+        ] {
+            let id = BenchmarkId::new(name, label);
             g.bench_function(id, |b| {
-                b.iter(|| {
-                    reconstruct(solver, &obs, &sc.view, &sc.model, None, &params).expect("recon")
-                })
+                b.iter(|| reconstruct(solver, &obs, &sc.view, &sc.model, None, p).expect("recon"))
             });
         }
     }
