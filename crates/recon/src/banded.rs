@@ -3,7 +3,9 @@
 //! frame coupled by the rigid distances) and, between frames one and two
 //! apart, multiples of the identity (the acceleration terms couple a
 //! coordinate only with itself). Block Cholesky along the band, each block
-//! factored by nalgebra.
+//! factored by nalgebra. The rigid stage's equations have the same band
+//! with dense blocks between frames ([`solve_banded_blocks`]); both share
+//! the triangular solves.
 
 use nalgebra::{DMatrix, DVector};
 
@@ -65,6 +67,76 @@ pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]
         t1.push(a1);
         t2.push(a2);
     }
+    substitute(&inv, &t1, &t2, b);
+    Some(())
+}
+
+/// `A·x = b` for a symmetric block-pentadiagonal `A` with dense blocks:
+/// `diag[t]` = A_{t,t}, `up1[t]` = A_{t,t+1}, `up2[t]` = A_{t,t+2} (the
+/// rigid stage's normal equations, whose frames couple through forward
+/// kinematics Jacobians rather than through multiples of the identity).
+/// `b` holds the right-hand side, frame-major, and receives `x`. `None`
+/// when `A` is not positive definite.
+pub fn solve_banded_blocks(
+    diag: &[DMatrix<f64>],
+    up1: &[DMatrix<f64>],
+    up2: &[DMatrix<f64>],
+    b: &mut [f64],
+) -> Option<()> {
+    let n = diag.len();
+    let m = diag.first().map_or(0, |d| d.nrows());
+    if n == 0 || m == 0 {
+        return Some(());
+    }
+    // A = L·Lᵀ with L lower block-banded: inv[t] = L_tt⁻¹ and, transposed
+    // as solve_banded keeps them, t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ.
+    let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let mut t1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let mut t2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
+    let eye = DMatrix::<f64>::identity(m, m);
+    for t in 0..n {
+        let mut s = diag[t].clone();
+        // A_{t,t−2} = L_{t,t−2}·L_{t−2,t−2}ᵀ, so L_{t,t−2}ᵀ = L_{t−2,t−2}⁻¹·A_{t−2,t}.
+        let a2 = if t >= 2 {
+            &inv[t - 2] * &up2[t - 2]
+        } else {
+            DMatrix::zeros(0, 0)
+        };
+        // A_{t,t−1} = L_{t,t−1}·L_{t−1,t−1}ᵀ + L_{t,t−2}·L_{t−1,t−2}ᵀ.
+        let a1 = if t >= 1 {
+            let mut x = up1[t - 1].clone();
+            if t >= 2 {
+                x -= t1[t - 1].transpose() * &a2;
+            }
+            &inv[t - 1] * x
+        } else {
+            DMatrix::zeros(0, 0)
+        };
+        if t >= 2 {
+            s -= a2.transpose() * &a2;
+        }
+        if t >= 1 {
+            s -= a1.transpose() * &a1;
+        }
+        let l = s.cholesky()?.unpack();
+        let mut li = eye.clone();
+        if !l.solve_lower_triangular_mut(&mut li) {
+            return None;
+        }
+        inv.push(li);
+        t1.push(a1);
+        t2.push(a2);
+    }
+    substitute(&inv, &t1, &t2, b);
+    Some(())
+}
+
+/// The two triangular solves of a block Cholesky `A = L·Lᵀ` along the band:
+/// `inv[t]` = L_tt⁻¹, `t1[t]` = L_{t,t−1}ᵀ, `t2[t]` = L_{t,t−2}ᵀ; `b` holds the
+/// right-hand side, frame-major, and receives `x`.
+fn substitute(inv: &[DMatrix<f64>], t1: &[DMatrix<f64>], t2: &[DMatrix<f64>], b: &mut [f64]) {
+    let n = inv.len();
+    let m = inv.first().map_or(0, |d| d.nrows());
     // Forward: L·y = b, in place.
     let mut r = DVector::<f64>::zeros(m);
     for t in 0..n {
@@ -94,95 +166,6 @@ pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]
         let xt = inv[t].tr_mul(&r);
         b[t * m..(t + 1) * m].copy_from_slice(xt.as_slice());
     }
-    Some(())
-}
-
-/// `A·x = b` for a symmetric block-pentadiagonal `A` with dense blocks:
-/// `diag[t]` = A_{t,t}, `up1[t]` = A_{t,t+1}, `up2[t]` = A_{t,t+2} (the
-/// rigid stage's normal equations, whose frames couple through forward
-/// kinematics Jacobians rather than through multiples of the identity).
-/// `b` holds the right-hand side, frame-major, and receives `x`. `None`
-/// when `A` is not positive definite.
-pub fn solve_banded_blocks(
-    diag: &[DMatrix<f64>],
-    up1: &[DMatrix<f64>],
-    up2: &[DMatrix<f64>],
-    b: &mut [f64],
-) -> Option<()> {
-    let n = diag.len();
-    let m = diag.first().map_or(0, |d| d.nrows());
-    if n == 0 || m == 0 {
-        return Some(());
-    }
-    // A = L·Lᵀ with L lower block-banded: inv[t] = L_tt⁻¹, l1[t] = L_{t,t−1},
-    // l2[t] = L_{t,t−2} (empty where the frame does not exist).
-    let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut l1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut l2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let eye = DMatrix::<f64>::identity(m, m);
-    for t in 0..n {
-        let mut s = diag[t].clone();
-        // A_{t,t−2} = L_{t,t−2}·L_{t−2,t−2}ᵀ.
-        let a2 = if t >= 2 {
-            (&inv[t - 2] * &up2[t - 2]).transpose()
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        // A_{t,t−1} = L_{t,t−1}·L_{t−1,t−1}ᵀ + L_{t,t−2}·L_{t−1,t−2}ᵀ.
-        let a1 = if t >= 1 {
-            let mut x = up1[t - 1].clone();
-            if t >= 2 {
-                x -= &l1[t - 1] * a2.transpose();
-            }
-            (&inv[t - 1] * x).transpose()
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        if t >= 2 {
-            s -= &a2 * a2.transpose();
-        }
-        if t >= 1 {
-            s -= &a1 * a1.transpose();
-        }
-        let l = s.cholesky()?.unpack();
-        let mut li = eye.clone();
-        if !l.solve_lower_triangular_mut(&mut li) {
-            return None;
-        }
-        inv.push(li);
-        l1.push(a1);
-        l2.push(a2);
-    }
-    // Forward: L·y = b, in place.
-    let mut r = DVector::<f64>::zeros(m);
-    for t in 0..n {
-        r.copy_from_slice(&b[t * m..(t + 1) * m]);
-        if t >= 1 {
-            let prev = DVector::from_column_slice(&b[(t - 1) * m..t * m]);
-            r.gemv(-1.0, &l1[t], &prev, 1.0);
-        }
-        if t >= 2 {
-            let prev = DVector::from_column_slice(&b[(t - 2) * m..(t - 1) * m]);
-            r.gemv(-1.0, &l2[t], &prev, 1.0);
-        }
-        let y = &inv[t] * &r;
-        b[t * m..(t + 1) * m].copy_from_slice(y.as_slice());
-    }
-    // Back: Lᵀ·x = y, in place.
-    for t in (0..n).rev() {
-        r.copy_from_slice(&b[t * m..(t + 1) * m]);
-        if t + 1 < n {
-            let next = DVector::from_column_slice(&b[(t + 1) * m..(t + 2) * m]);
-            r.gemv_tr(-1.0, &l1[t + 1], &next, 1.0);
-        }
-        if t + 2 < n {
-            let next = DVector::from_column_slice(&b[(t + 2) * m..(t + 3) * m]);
-            r.gemv_tr(-1.0, &l2[t + 2], &next, 1.0);
-        }
-        let xt = inv[t].tr_mul(&r);
-        b[t * m..(t + 1) * m].copy_from_slice(xt.as_slice());
-    }
-    Some(())
 }
 
 #[cfg(test)]
