@@ -18,10 +18,12 @@ use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, Vie
 /// book` resolves each joint's two roots frame by frame as the book does
 /// (anatomy and brightness in frame 0, then continuity); `sequence`
 /// (default) chooses them for the whole clip by dynamic programming and
-/// refines all frames together. Positions are in the camera document's
-/// world; with only --focal, in the default world of spec 02 §1.2 (x right,
-/// y up, z towards the camera, origin at the camera). Joints lost in the
-/// track get confidence 0.
+/// refines all frames together, last as poses of the skeleton, so that every
+/// bone keeps its length and the BVH reproduces the points3d (`"rigid":
+/// false` in --params turns that stage off). Positions are in the camera
+/// document's world; with only --focal, in the default world of spec 02
+/// §1.2 (x right, y up, z towards the camera, origin at the camera). Joints
+/// lost in the track get confidence 0.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
     vbhas recon walk.track2d.json --camera cam.json --skeleton walk.bvh -o walk.bvh --points walk.points3d.json\n  \
