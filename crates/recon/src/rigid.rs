@@ -456,6 +456,19 @@ mod tests {
             .collect()
     }
 
+    /// Every bone of every frame at the model's length.
+    fn assert_skeleton_bones(pts: &[[DVec3; 16]], model: &BodyModel) {
+        assert!(
+            bone_spread(pts) < 1e-9,
+            "bones vary by {} m",
+            bone_spread(pts)
+        );
+        for k in 1..16 {
+            let len = pts[0][k].distance(pts[0][VBHAS16_PARENTS[k].unwrap()]);
+            assert!((len - model.bone[k]).abs() < 1e-9, "bone {k}: {len} m");
+        }
+    }
+
     /// Largest change of any bone's length over the frames, metres.
     fn bone_spread(pts: &[[DVec3; 16]]) -> f64 {
         (1..16)
@@ -512,12 +525,7 @@ mod tests {
         let mut pts = disturb(&truth, 0.02);
         assert!(bone_spread(&pts) > 0.02);
         refine_rigid(&obs, &sc.model, &params, &mut pts).unwrap();
-        let spread = bone_spread(&pts);
-        assert!(spread < 1e-9, "bone lengths vary by {spread} m");
-        for k in 1..16 {
-            let len = pts[0][k].distance(pts[0][VBHAS16_PARENTS[k].unwrap()]);
-            assert!((len - sc.model.bone[k]).abs() < 1e-9, "bone {k}: {len} m");
-        }
+        assert_skeleton_bones(&pts, &sc.model);
         let mean = |a: &[[DVec3; 16]], b: &[[DVec3; 16]]| {
             a.iter()
                 .zip(b)
@@ -528,5 +536,22 @@ mod tests {
         let (off, bias) = (mean(&pts, &optimum), mean(&optimum, &truth));
         assert!(off < 1e-4, "{:.3} mm from the optimum", off * 1e3);
         assert!(bias < 5e-3, "optimum {:.2} mm from the truth", bias * 1e3);
+    }
+    #[test]
+    fn one_and_two_frames_come_out_rigid() {
+        // No acceleration term, and in frame 1 a forearm never seen: the
+        // damping alone holds what no residual fixes.
+        let sc = clip_scene();
+        for n in [1, 2] {
+            let world = &sc.truth[..n];
+            let mut obs = observe(&sc, world);
+            obs.rays[n - 1][j::L_WRIST] = None;
+            obs.weight[n - 1][j::L_WRIST] = 0.0;
+            let truth = to_cam(&sc, world);
+            let mut pts = disturb(&truth, 0.01);
+            refine_rigid(&obs, &sc.model, &ReconParams::default(), &mut pts).unwrap();
+            assert!(pts.iter().flatten().all(|x| x.is_finite()));
+            assert_skeleton_bones(&pts, &sc.model);
+        }
     }
 }
