@@ -58,12 +58,7 @@ pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]
             a1.transpose_to(&mut tr);
             s.gemm(-1.0, &tr, &a1, 1.0);
         }
-        let l = s.cholesky()?.unpack();
-        let mut li = eye.clone();
-        if !l.solve_lower_triangular_mut(&mut li) {
-            return None;
-        }
-        inv.push(li);
+        inv.push(cholesky_inverse(s, &eye)?);
         t1.push(a1);
         t2.push(a2);
     }
@@ -118,17 +113,20 @@ pub fn solve_banded_blocks(
         if t >= 1 {
             s -= a1.transpose() * &a1;
         }
-        let l = s.cholesky()?.unpack();
-        let mut li = eye.clone();
-        if !l.solve_lower_triangular_mut(&mut li) {
-            return None;
-        }
-        inv.push(li);
+        inv.push(cholesky_inverse(s, &eye)?);
         t1.push(a1);
         t2.push(a2);
     }
     substitute(&inv, &t1, &t2, b);
     Some(())
+}
+
+/// `L⁻¹` for the Cholesky factor `L` of `s` (`eye`: the identity of its
+/// size); `None` when `s` is not positive definite.
+fn cholesky_inverse(s: DMatrix<f64>, eye: &DMatrix<f64>) -> Option<DMatrix<f64>> {
+    let l = s.cholesky()?.unpack();
+    let mut li = eye.clone();
+    l.solve_lower_triangular_mut(&mut li).then_some(li)
 }
 
 /// The two triangular solves of a block Cholesky `A = L·Lᵀ` along the band:
