@@ -25,7 +25,10 @@
 //!   sequence solver picks the roots of the whole clip by dynamic
 //!   programming on a second-order smoothness cost, then refines all
 //!   frames at once (reprojection, rigid distances, acceleration) by
-//!   Gauss–Newton on block-banded normal equations.
+//!   Gauss–Newton on block-banded normal equations, and ends with a rigid
+//!   stage that refines the clip as poses of the skeleton (root position,
+//!   joint rotations), so bone lengths are exact and a BVH reproduces the
+//!   positions.
 //!
 //! - §4.3.3, eqs. 4-35 … 4-37: with a rig of two or more calibrated
 //!   cameras, each joint triangulated from every camera that sees it
@@ -69,6 +72,7 @@ mod model;
 mod multiview;
 mod observe;
 mod ray_sphere;
+mod rigid;
 mod sequence;
 mod solve;
 pub mod synth;
