@@ -7,10 +7,12 @@
 //!   `R_i = R_r·R_lᵀ`, `T_i = t_r − R_i·t_l`, then the median of the
 //!   rotation vectors and of `T`, component by component.
 //! - [`calibrate_stereo`]: that estimate, then Levenberg–Marquardt on the
-//!   relative pose and one board pose per view pair (the right camera sees
-//!   the board through the relative pose), pixel reprojection error of both
-//!   cameras, intrinsics and distortion held at their own calibrations
-//!   (Bouguet's toolbox also refines them; `[O]` keeps them fixed).
+//!   relative pose, one board pose per view pair (the right camera sees
+//!   the board through the relative pose) and, as Bouguet's
+//!   `go_calib_stereo.m` does, both cameras' intrinsics and distortion
+//!   (the terms each camera's own calibration estimated), on the pixel
+//!   reprojection error of both cameras; [`StereoOptions::fix_intrinsics`]
+//!   holds the intrinsics at their own calibrations instead (`[O]`).
 //! - [`essential_matrix`], [`fundamental_matrix`], [`epipolar_line`],
 //!   [`epipolar_distance`]: the epipolar geometry of undistorted pixels.
 //! - [`rectify`] and [`rectification_map`]: Bouguet's rectification (each
@@ -26,7 +28,7 @@
 //! ones, `X_r = R·X_l + T`, in the unit of the target.
 
 use crate::lm::{self, LmOptions};
-use crate::zhang::{check_view_points, pose_from_homography};
+use crate::zhang::{check_view_points, pose_from_homography, Layout};
 use crate::{
     d_rotate_d_vector, homography, rotation_from_vector, skew_matrix, vector_from_rotation,
     CalibError, Camera, CameraDocument, Intrinsics, Pose, Result,
@@ -113,6 +115,11 @@ pub type ViewPair = (Vec<[f64; 2]>, Vec<[f64; 2]>);
 pub struct StereoOptions {
     /// Stopping rules of the joint refinement.
     pub lm: LmOptions,
+    /// Hold both cameras' intrinsics and distortion at their own
+    /// calibrations and refine only the relative pose and the board poses
+    /// (`[O]`, this crate's behaviour before the joint refinement). False,
+    /// the default, refines them too, as Bouguet's toolbox does.
+    pub fix_intrinsics: bool,
 }
 
 impl Default for StereoOptions {
@@ -122,6 +129,7 @@ impl Default for StereoOptions {
                 max_iterations: 200,
                 ..LmOptions::default()
             },
+            fix_intrinsics: false,
         }
     }
 }
@@ -129,6 +137,13 @@ impl Default for StereoOptions {
 /// A calibrated stereo pair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoResult {
+    /// The left camera, refined (its intrinsics and distortion as given
+    /// with [`StereoOptions::fix_intrinsics`]), at the origin of the rig.
+    pub left: Camera,
+    /// The right camera, refined likewise, its pose `right_from_left`.
+    pub right: Camera,
+    /// True when the intrinsics and distortion were refined.
+    pub intrinsics_refined: bool,
     /// Right camera from left camera, `X_r = R·X_l + T`, target units.
     pub right_from_left: Pose,
     /// Bouguet's initial estimate, before the joint refinement.
@@ -258,75 +273,149 @@ fn view_pose(
     })
 }
 
-/// Residuals (left u v, right u v per point, view by view) and Jacobian of
-/// the joint problem: `p = [rel rvec, rel t, (rvec_i, t_i)…]`.
-fn stereo_residuals(
-    left: &Camera,
-    right: &Camera,
-    model: &[Vector3<f64>],
-    views: &[ViewPair],
-    p: &DVector<f64>,
-) -> Option<(DVector<f64>, DMatrix<f64>)> {
-    let n = p.len();
-    let m = 4 * model.len() * views.len();
-    let mut r = DVector::zeros(m);
-    let mut j = DMatrix::zeros(m, n);
-    let rel = Camera {
-        pose: Pose {
-            rvec: Vector3::new(p[0], p[1], p[2]),
-            t: Vector3::new(p[3], p[4], p[5]),
-        },
-        ..*right
-    };
-    let rel_rot = rel.pose.rotation();
-    let mut row = 0;
-    for (v, (pl, pr)) in views.iter().enumerate() {
-        let o = 6 + 6 * v;
-        let board = Pose {
-            rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
-            t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
-        };
-        let cam_l = Camera {
-            pose: board,
-            ..*left
-        };
-        let rot = board.rotation();
-        for (k, x) in model.iter().enumerate() {
-            let a = cam_l.project_with_rotation(&rot, x)?;
-            for c in 0..2 {
-                r[row + c] = a.pixel[c] - pl[k][c];
-                for q in 0..3 {
-                    j[(row + c, o + q)] = a.d_rvec[c][q];
-                    j[(row + c, o + 3 + q)] = a.d_t[c][q];
-                }
-            }
-            // The right camera sees X_l = R_i·X + t_i through the relative pose.
-            let xl = rot * x + board.t;
-            let b = rel.project_with_rotation(&rel_rot, &xl)?;
-            // ∂u/∂X_l = (∂u/∂X_r)·R_rel; ∂X_l/∂rvec_i, ∂X_l/∂t_i = I.
-            let du_dxr = nalgebra::Matrix2x3::from_fn(|a, c| b.d_t[a][c]);
-            let du_dxl = du_dxr * rel_rot;
-            let du_drv = du_dxl * d_rotate_d_vector(&board.rvec, &rot, x);
-            for c in 0..2 {
-                let rr = row + 2 + c;
-                r[rr] = b.pixel[c] - pr[k][c];
-                for q in 0..3 {
-                    j[(rr, q)] = b.d_rvec[c][q];
-                    j[(rr, 3 + q)] = b.d_t[c][q];
-                    j[(rr, o + q)] = du_drv[(c, q)];
-                    j[(rr, o + 3 + q)] = du_dxl[(c, q)];
-                }
-            }
-            row += 4;
-        }
+/// The parameters each camera's own calibration estimated, read from its
+/// values: Zhang's calibration always estimates `k1, k2` and leaves every
+/// term it did not estimate at exactly zero (OpenCV's flags do the same),
+/// so a zero skew, zero `p1, p2` or zero `k3` stays fixed at zero.
+fn free_parameters(camera: &Camera) -> Layout {
+    let d = &camera.distortion;
+    Layout {
+        skew: camera.intrinsics.skew != 0.0,
+        tangential: d.p1 != 0.0 || d.p2 != 0.0,
+        k3: d.k3 != 0.0,
     }
-    Some((r, j))
 }
 
-/// Calibrates the relative pose of two cameras whose intrinsics and
-/// distortion are known (`left`, `right`; their poses are ignored) from
-/// view pairs of a planar target `model` (`(X, Y)` on `Z = 0`): `views[i]`
-/// holds the model's points in the left and the right image, pixels.
+/// The joint problem: `p = [rel rvec, rel t, left camera…, right camera…,
+/// (rvec_i, t_i)…]`, the camera blocks present only when the intrinsics
+/// move (`free`; each laid out as [`Layout::pack_camera`]).
+struct Joint<'a> {
+    left: &'a Camera,
+    right: &'a Camera,
+    free: Option<[Layout; 2]>,
+    model: &'a [Vector3<f64>],
+    views: &'a [ViewPair],
+}
+
+impl Joint<'_> {
+    /// Columns of the left camera block, the right camera block and the
+    /// first board pose.
+    fn columns(&self) -> [usize; 3] {
+        let [nl, nr] = self
+            .free
+            .map_or([0, 0], |f| [f[0].n_camera(), f[1].n_camera()]);
+        [6, 6 + nl, 6 + nl + nr]
+    }
+
+    fn pack(&self, rel: &Pose, boards: &[Pose]) -> DVector<f64> {
+        let mut p = Vec::with_capacity(self.columns()[2] + 6 * boards.len());
+        p.extend(rel.rvec.iter().chain(&rel.t));
+        if let Some([fl, fr]) = &self.free {
+            for (f, c) in [(fl, self.left), (fr, self.right)] {
+                f.pack_camera(&c.intrinsics, &c.distortion, &mut p);
+            }
+        }
+        for pose in boards {
+            p.extend(pose.rvec.iter().chain(&pose.t));
+        }
+        DVector::from_vec(p)
+    }
+
+    /// The left camera at the origin and the right one at the relative
+    /// pose, with the intrinsics of `p` (or the fixed ones).
+    fn cameras(&self, p: &DVector<f64>) -> [Camera; 2] {
+        let [cl, cr, cb] = self.columns();
+        let mut left = Camera {
+            pose: Pose::identity(),
+            ..*self.left
+        };
+        let mut right = Camera {
+            pose: Pose {
+                rvec: Vector3::new(p[0], p[1], p[2]),
+                t: Vector3::new(p[3], p[4], p[5]),
+            },
+            ..*self.right
+        };
+        if let Some([fl, fr]) = &self.free {
+            (left.intrinsics, left.distortion) = fl.unpack_camera(&p.as_slice()[cl..cr]);
+            (right.intrinsics, right.distortion) = fr.unpack_camera(&p.as_slice()[cr..cb]);
+        }
+        [left, right]
+    }
+
+    fn board(&self, p: &DVector<f64>, v: usize) -> Pose {
+        let o = self.columns()[2] + 6 * v;
+        Pose {
+            rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
+            t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
+        }
+    }
+
+    /// Residuals (left u v, right u v per point, view by view) and their
+    /// Jacobian.
+    fn residuals(&self, p: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> {
+        let m = 4 * self.model.len() * self.views.len();
+        let mut r = DVector::zeros(m);
+        let mut j = DMatrix::zeros(m, p.len());
+        let [left, rel] = self.cameras(p);
+        let [cl, cr, _] = self.columns();
+        let rel_rot = rel.pose.rotation();
+        let mut row = 0;
+        for (v, (pl, pr)) in self.views.iter().enumerate() {
+            let o = self.columns()[2] + 6 * v;
+            let board = self.board(p, v);
+            let cam_l = Camera {
+                pose: board,
+                ..left
+            };
+            let rot = board.rotation();
+            for (k, x) in self.model.iter().enumerate() {
+                let a = cam_l.project_with_rotation(&rot, x)?;
+                for c in 0..2 {
+                    r[row + c] = a.pixel[c] - pl[k][c];
+                    for q in 0..3 {
+                        j[(row + c, o + q)] = a.d_rvec[c][q];
+                        j[(row + c, o + 3 + q)] = a.d_t[c][q];
+                    }
+                }
+                // The right camera sees X_l = R_i·X + t_i through the relative pose.
+                let xl = rot * x + board.t;
+                let b = rel.project_with_rotation(&rel_rot, &xl)?;
+                // ∂u/∂X_l = (∂u/∂X_r)·R_rel; ∂X_l/∂rvec_i, ∂X_l/∂t_i = I.
+                let du_dxr = nalgebra::Matrix2x3::from_fn(|a, c| b.d_t[a][c]);
+                let du_dxl = du_dxr * rel_rot;
+                let du_drv = du_dxl * d_rotate_d_vector(&board.rvec, &rot, x);
+                for c in 0..2 {
+                    let rr = row + 2 + c;
+                    r[rr] = b.pixel[c] - pr[k][c];
+                    for q in 0..3 {
+                        j[(rr, q)] = b.d_rvec[c][q];
+                        j[(rr, 3 + q)] = b.d_t[c][q];
+                        j[(rr, o + q)] = du_drv[(c, q)];
+                        j[(rr, o + 3 + q)] = du_dxl[(c, q)];
+                    }
+                }
+                if let Some([fl, fr]) = &self.free {
+                    fl.fill_jacobian(&a, &mut j, row, cl);
+                    fr.fill_jacobian(&b, &mut j, row + 2, cr);
+                }
+                row += 4;
+            }
+        }
+        Some((r, j))
+    }
+}
+
+/// Calibrates a stereo pair from view pairs of a planar target `model`
+/// (`(X, Y)` on `Z = 0`): `views[i]` holds the model's points in the left
+/// and the right image, pixels. `left` and `right` are each camera's own
+/// calibration (their poses are ignored); they give each view's board
+/// pose and Bouguet's initial relative pose, then Levenberg–Marquardt
+/// refines the relative pose, one board pose per pair and, unless
+/// [`StereoOptions::fix_intrinsics`], both cameras' intrinsics and
+/// distortion (Bouguet's `go_calib_stereo.m`): `fx, fy, cx, cy, k1, k2`
+/// always, and the skew, `p1, p2` or `k3` of a camera where they are
+/// non-zero (its own calibration estimated them; a zero term stays zero).
 ///
 /// # Errors
 /// [`CalibError::TooFewViews`] without views; [`CalibError::TooFewPoints`]
@@ -334,7 +423,8 @@ fn stereo_residuals(
 /// does not have one pixel per model point in each image;
 /// [`CalibError::NotFinite`]; [`CalibError::Degenerate`] for a collinear
 /// model, an edge-on view or a board behind a camera;
-/// [`CalibError::Diverged`] when the refinement fails or does not converge.
+/// [`CalibError::Diverged`] when the refinement fails or does not converge
+/// or leaves a focal length that is not positive.
 pub fn calibrate_stereo(
     left: &Camera,
     right: &Camera,
@@ -396,18 +486,20 @@ pub fn calibrate_stereo(
         .iter()
         .map(|p| Vector3::new(p[0], p[1], 0.0))
         .collect();
-    let mut p0 = Vec::with_capacity(6 + 6 * views.len());
-    p0.extend(initial.rvec.iter().chain(&initial.t));
-    for pose in &lp {
-        p0.extend(pose.rvec.iter().chain(&pose.t));
-    }
+    let joint = Joint {
+        left,
+        right,
+        free: (!options.fix_intrinsics).then(|| [free_parameters(left), free_parameters(right)]),
+        model: &model3,
+        views,
+    };
     let diverged = |message: String| CalibError::Diverged {
         method: "stereo refinement",
         message,
     };
     let (p, report) = lm::minimise(
-        DVector::from_vec(p0),
-        |p| stereo_residuals(left, right, &model3, views, p),
+        joint.pack(&initial, &lp),
+        |p| joint.residuals(p),
         options.lm,
     )
     .ok_or_else(|| diverged("the initial poses put the board behind a camera".into()))?;
@@ -417,7 +509,18 @@ pub fn calibrate_stereo(
             report.iterations
         )));
     }
-    let (r, _) = stereo_residuals(left, right, &model3, views, &p)
+    let [left_cam, right_cam] = joint.cameras(&p);
+    for (side, c) in [("left", &left_cam), ("right", &right_cam)] {
+        let k = &c.intrinsics;
+        if !(k.fx > 0.0 && k.fy > 0.0) {
+            return Err(diverged(format!(
+                "the refined {side} focal lengths are not positive (fx {}, fy {})",
+                k.fx, k.fy
+            )));
+        }
+    }
+    let (r, _) = joint
+        .residuals(&p)
         .ok_or_else(|| diverged("the refined poses put the board behind a camera".into()))?;
     let (mut sl, mut sr) = (0.0, 0.0);
     for chunk in r.as_slice().chunks(4) {
@@ -425,26 +528,19 @@ pub fn calibrate_stereo(
         sr += chunk[2] * chunk[2] + chunk[3] * chunk[3];
     }
     let npts = (model.len() * views.len()) as f64;
-    let right_from_left = Pose {
-        rvec: Vector3::new(p[0], p[1], p[2]),
-        t: Vector3::new(p[3], p[4], p[5]),
-    };
+    let right_from_left = right_cam.pose;
     if right_from_left.t.norm() == 0.0 {
         return Err(CalibError::degenerate(
             "the two cameras coincide (zero baseline)",
         ));
     }
-    let board_poses: Vec<Pose> = (0..views.len())
-        .map(|v| {
-            let o = 6 + 6 * v;
-            Pose {
-                rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
-                t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
-            }
-        })
-        .collect();
+    let board_poses: Vec<Pose> = (0..views.len()).map(|v| joint.board(&p, v)).collect();
     let essential = essential_matrix(&right_from_left);
-    let fundamental = fundamental_matrix(&left.intrinsics, &right.intrinsics, &right_from_left)?;
+    let fundamental = fundamental_matrix(
+        &left_cam.intrinsics,
+        &right_cam.intrinsics,
+        &right_from_left,
+    )?;
     // Diagnostics: epipolar distances of the undistorted pairs, and the
     // board points triangulated against where the refined poses put them.
     let ideal = |c: &Camera, p: &[f64; 2]| -> Result<[f64; 2]> {
@@ -455,18 +551,10 @@ pub fn calibrate_stereo(
             .map_err(|e| diverged(format!("a refined pixel cannot be undistorted: {e}")))?;
         Ok(c.intrinsics.to_pixel(x, y))
     };
-    let right_cam = Camera {
-        pose: right_from_left,
-        ..*right
-    };
-    let left_cam = Camera {
-        pose: Pose::identity(),
-        ..*left
-    };
     let (mut epi_sum, mut epi_max, mut tri_sse) = (0.0, 0.0f64, 0.0);
     for ((pl, pr), board) in views.iter().zip(board_poses.iter()) {
         for ((a, b), x) in pl.iter().zip(pr).zip(&model3) {
-            let d = epipolar_distance(&fundamental, ideal(left, a)?, ideal(right, b)?);
+            let d = epipolar_distance(&fundamental, ideal(&left_cam, a)?, ideal(&right_cam, b)?);
             epi_sum += d;
             epi_max = epi_max.max(d);
             let t = triangulate(&left_cam, &right_cam, *a, *b)?;
@@ -474,6 +562,9 @@ pub fn calibrate_stereo(
         }
     }
     Ok(StereoResult {
+        left: left_cam,
+        right: right_cam,
+        intrinsics_refined: joint.free.is_some(),
         right_from_left,
         initial,
         board_poses,
@@ -853,4 +944,110 @@ pub fn triangulate(c1: &Camera, c2: &Camera, p1: [f64; 2], p2: [f64; 2]) -> Resu
         linear_residual_px,
         iterations: report.iterations,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Distortion;
+
+    /// The analytic Jacobian of the joint problem, every camera term free
+    /// (skew, tangential, k3), against central differences.
+    #[test]
+    fn joint_jacobian_matches_finite_differences() {
+        let cam = |fx: f64, cx: f64, skew: f64, k1: f64| Camera {
+            intrinsics: Intrinsics {
+                fx,
+                fy: fx + 0.7,
+                cx,
+                cy: 241.0,
+                skew,
+            },
+            distortion: Distortion {
+                k1,
+                k2: 0.08,
+                p1: 1e-3,
+                p2: -7e-4,
+                k3: -0.02,
+            },
+            pose: Pose::identity(),
+        };
+        let (left, right) = (cam(530.0, 330.0, 0.4, -0.25), cam(541.0, 318.0, -0.2, -0.3));
+        let model: Vec<Vector3<f64>> = (0..3)
+            .flat_map(|j| (0..4).map(move |i| Vector3::new(40.0 * i as f64, 30.0 * j as f64, 0.0)))
+            .collect();
+        // Residuals only need the point counts of the views here.
+        let views: Vec<ViewPair> = (0..2)
+            .map(|_| (vec![[300.0, 200.0]; 12], vec![[310.0, 205.0]; 12]))
+            .collect();
+        let layout = free_parameters(&left);
+        assert_eq!(
+            (layout.skew, layout.tangential, layout.k3),
+            (true, true, true)
+        );
+        let joint = Joint {
+            left: &left,
+            right: &right,
+            free: Some([free_parameters(&left), free_parameters(&right)]),
+            model: &model,
+            views: &views,
+        };
+        let rel = Pose {
+            rvec: Vector3::new(0.02, -0.06, 0.01),
+            t: Vector3::new(-100.0, 2.0, 1.0),
+        };
+        let boards = [
+            Pose {
+                rvec: Vector3::new(0.3, -0.2, 0.1),
+                t: Vector3::new(-40.0, -20.0, 500.0),
+            },
+            Pose {
+                rvec: Vector3::new(-0.25, 0.35, -0.05),
+                t: Vector3::new(10.0, -30.0, 620.0),
+            },
+        ];
+        let p = joint.pack(&rel, &boards);
+        assert_eq!(p.len(), 6 + 2 * 10 + 12);
+        let (r, j) = joint.residuals(&p).unwrap();
+        // Pose steps relative to their size (rad, mm). Pixels are linear
+        // in the intrinsics and the distortion terms, so central
+        // differences are exact there but for rounding: large steps keep
+        // that small beside the tiny derivatives of k3 (r⁶).
+        let steps: Vec<f64> = p
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                if (6..26).contains(&i) {
+                    0.1
+                } else {
+                    1e-5 * v.abs().max(0.1)
+                }
+            })
+            .collect();
+        let fd = lm::central_jacobian(&p, &steps, r.len(), |q, out| {
+            joint.residuals(q).is_some_and(|(rq, _)| {
+                out.copy_from_slice(rq.as_slice());
+                true
+            })
+        })
+        .unwrap();
+        let mut worst = 0.0f64;
+        for c in 0..p.len() {
+            let scale = fd.column(c).amax().max(1e-9);
+            let err = (j.column(c) - fd.column(c)).amax() / scale;
+            worst = worst.max(err);
+            assert!(err < 1e-6, "column {c}: relative error {err:.2e}");
+        }
+        eprintln!("joint Jacobian: worst column {worst:.2e} relative to central differences");
+        // Fixed intrinsics drop both camera blocks and nothing else moves.
+        let fixed = Joint {
+            free: None,
+            ..joint
+        };
+        let q = fixed.pack(&rel, &boards);
+        let (rf, jf) = fixed.residuals(&q).unwrap();
+        assert!((rf - &r).amax() < 1e-12);
+        assert!((jf.columns(0, 6) - j.columns(0, 6)).amax() < 1e-12);
+        assert!((jf.columns(6, 12) - j.columns(26, 12)).amax() < 1e-12);
+    }
 }

@@ -14,7 +14,7 @@
 //! that fixes `k3` and the tangential terms: zero skew, `k1, k2` only.
 
 use crate::lm::{self, LmOptions};
-use crate::{CalibError, Camera, Distortion, Intrinsics, Pose, Result};
+use crate::{CalibError, Camera, Distortion, Intrinsics, Pose, Projection, Result};
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 /// What to estimate; the default is OpenCV's (zero skew, `k1, k2`).
@@ -329,20 +329,25 @@ pub(crate) fn pose_from_homography(k: &Intrinsics, h: &Matrix3<f64>) -> Option<P
     Some(Pose::from_rotation(&r, t))
 }
 
-/// Which parameters the refinement moves.
-struct Layout {
-    skew: bool,
-    tangential: bool,
-    k3: bool,
+/// Which camera-wide parameters a refinement moves: `fx, fy, cx, cy`,
+/// `k1, k2` always, skew, `p1, p2` and `k3` when set (fixed ones stay at
+/// zero). Shared with the joint stereo refinement ([`crate::stereo`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Layout {
+    pub(crate) skew: bool,
+    pub(crate) tangential: bool,
+    pub(crate) k3: bool,
 }
 
 impl Layout {
-    fn n_camera(&self) -> usize {
+    /// How many camera-wide parameters move.
+    pub(crate) fn n_camera(&self) -> usize {
         4 + usize::from(self.skew) + 2 + 2 * usize::from(self.tangential) + usize::from(self.k3)
     }
 
-    fn pack(&self, k: &Intrinsics, d: &Distortion, poses: &[Pose]) -> DVector<f64> {
-        let mut p = vec![k.fx, k.fy, k.cx, k.cy];
+    /// Appends the moving camera parameters to `p`.
+    pub(crate) fn pack_camera(&self, k: &Intrinsics, d: &Distortion, p: &mut Vec<f64>) {
+        p.extend([k.fx, k.fy, k.cx, k.cy]);
         if self.skew {
             p.push(k.skew);
         }
@@ -353,19 +358,12 @@ impl Layout {
         if self.k3 {
             p.push(d.k3);
         }
-        for pose in poses {
-            p.extend(pose.rvec.iter());
-            p.extend(pose.t.iter());
-        }
-        DVector::from_vec(p)
     }
 
-    fn unpack(&self, p: &DVector<f64>, views: usize) -> (Intrinsics, Distortion, Vec<Pose>) {
-        let mut i = 0;
-        let mut next = || {
-            i += 1;
-            p[i - 1]
-        };
+    /// The camera of the first [`Layout::n_camera`] values of `p`.
+    pub(crate) fn unpack_camera(&self, p: &[f64]) -> (Intrinsics, Distortion) {
+        let mut it = p.iter().copied();
+        let mut next = || it.next().unwrap_or(0.0);
         let (fx, fy, cx, cy) = (next(), next(), next(), next());
         let skew = if self.skew { next() } else { 0.0 };
         let (k1, k2) = (next(), next());
@@ -375,12 +373,6 @@ impl Layout {
             (0.0, 0.0)
         };
         let k3 = if self.k3 { next() } else { 0.0 };
-        let poses = (0..views)
-            .map(|_| Pose {
-                rvec: Vector3::new(next(), next(), next()),
-                t: Vector3::new(next(), next(), next()),
-            })
-            .collect();
         (
             Intrinsics {
                 fx,
@@ -390,25 +382,64 @@ impl Layout {
                 skew,
             },
             Distortion { k1, k2, p1, p2, k3 },
-            poses,
         )
     }
 
-    /// Columns of the camera-wide parameters in the Jacobian: for each
-    /// packed parameter, (is intrinsic?, index in the Projection row).
-    fn camera_columns(&self) -> Vec<(bool, usize)> {
-        let mut c = vec![(true, 0), (true, 1), (true, 2), (true, 3)];
-        if self.skew {
-            c.push((true, 4));
+    fn pack(&self, k: &Intrinsics, d: &Distortion, poses: &[Pose]) -> DVector<f64> {
+        let mut p = Vec::with_capacity(self.n_camera() + 6 * poses.len());
+        self.pack_camera(k, d, &mut p);
+        for pose in poses {
+            p.extend(pose.rvec.iter());
+            p.extend(pose.t.iter());
         }
-        c.extend([(false, 0), (false, 1)]);
-        if self.tangential {
-            c.extend([(false, 2), (false, 3)]);
+        DVector::from_vec(p)
+    }
+
+    fn unpack(&self, p: &DVector<f64>, views: usize) -> (Intrinsics, Distortion, Vec<Pose>) {
+        let nc = self.n_camera();
+        let (k, d) = self.unpack_camera(&p.as_slice()[..nc]);
+        let poses = (0..views)
+            .map(|v| {
+                let o = nc + 6 * v;
+                Pose {
+                    rvec: Vector3::new(p[o], p[o + 1], p[o + 2]),
+                    t: Vector3::new(p[o + 3], p[o + 4], p[o + 5]),
+                }
+            })
+            .collect();
+        (k, d, poses)
+    }
+
+    /// Writes `∂(u, v)` of `pr` w.r.t. the moving camera parameters into
+    /// rows `row`, `row + 1` of `j` from column `col`.
+    pub(crate) fn fill_jacobian(
+        &self,
+        pr: &Projection,
+        j: &mut DMatrix<f64>,
+        row: usize,
+        col: usize,
+    ) {
+        for a in 0..2 {
+            let (di, dd) = (&pr.d_intrinsics[a], &pr.d_distortion[a]);
+            let mut c = col;
+            let mut put = |v: f64| {
+                j[(row + a, c)] = v;
+                c += 1;
+            };
+            di[..4].iter().for_each(|&v| put(v));
+            if self.skew {
+                put(di[4]);
+            }
+            put(dd[0]);
+            put(dd[1]);
+            if self.tangential {
+                put(dd[2]);
+                put(dd[3]);
+            }
+            if self.k3 {
+                put(dd[4]);
+            }
         }
-        if self.k3 {
-            c.push((false, 4));
-        }
-        c
     }
 }
 
@@ -421,7 +452,6 @@ fn residuals(
 ) -> Option<(DVector<f64>, DMatrix<f64>)> {
     let (k, d, poses) = layout.unpack(p, views.len());
     let nc = layout.n_camera();
-    let columns = layout.camera_columns();
     let rows = 2 * model.len() * views.len();
     let mut r = DVector::zeros(rows);
     let mut j = DMatrix::zeros(rows, p.len());
@@ -436,15 +466,9 @@ fn residuals(
         let base = nc + 6 * vi;
         for (x, obs) in model.iter().zip(image) {
             let pr = cam.project_with_rotation(&rot, x)?;
+            layout.fill_jacobian(&pr, &mut j, row, 0);
             for a in 0..2 {
                 r[row + a] = pr.pixel[a] - obs[a];
-                for (c, &(intrinsic, idx)) in columns.iter().enumerate() {
-                    j[(row + a, c)] = if intrinsic {
-                        pr.d_intrinsics[a][idx]
-                    } else {
-                        pr.d_distortion[a][idx]
-                    };
-                }
                 for c in 0..3 {
                     j[(row + a, base + c)] = pr.d_rvec[a][c];
                     j[(row + a, base + 3 + c)] = pr.d_t[a][c];
