@@ -401,6 +401,81 @@ fn calib_stereo_writes_the_rig_of_a_synthetic_pair() {
     assert!((cams[1].1.pose.rvec.y + 0.05).abs() < 1e-9);
 }
 
+#[test]
+fn calib_stereo_refines_both_cameras_intrinsics_into_the_rig() {
+    let dir = scratch();
+    let [l, r, lv, rv] = stereo_fixture(dir.path());
+    // Camera documents off the truth: fx +1 %, cx +3 px, cy −2 px, k1 ×0.9.
+    let mut truth = Vec::new();
+    for path in [&l, &r] {
+        let mut doc = CameraDocument::from_json(&std::fs::read(path).unwrap()).unwrap();
+        truth.push(doc.clone());
+        doc.k[0][0] *= 1.01;
+        doc.k[0][2] += 3.0;
+        doc.k[1][2] -= 2.0;
+        doc.dist[0] *= 0.9;
+        std::fs::write(path, doc.to_json().unwrap()).unwrap();
+    }
+    let out = dir.path().join("rig.json");
+    let run = |extra: &[&str]| {
+        let run = vbhas()
+            .args(["calib", "stereo", "--unit", "mm", "--json", "--left"])
+            .arg(&l)
+            .arg("--right")
+            .arg(&r)
+            .arg("--points-left")
+            .arg(&lv)
+            .arg("--points-right")
+            .arg(&rv)
+            .args(extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert!(run.status.success(), "{stderr}");
+        let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+        let rig = vbhas_calib::RigDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+        (report, rig, stderr)
+    };
+    // The default refines the intrinsics: the rig and the report carry the truth.
+    let (report, rig, stderr) = run(&[]);
+    assert!(stderr.contains("intrinsics refined"), "{stderr}");
+    assert_eq!(report["intrinsics_refined"], true);
+    assert!(report["rms_px"].as_f64().unwrap() < 1e-6, "{report}");
+    for (c, want) in truth.iter().enumerate() {
+        let got = &rig.cameras[c].camera;
+        for (g, w) in got.k.iter().flatten().zip(want.k.iter().flatten()) {
+            assert!(
+                (g - w).abs() < 1e-6,
+                "camera {c}: K {:?} vs {:?}",
+                got.k,
+                want.k
+            );
+        }
+        for (g, w) in got.dist.iter().zip(&want.dist) {
+            assert!((g - w).abs() < 1e-9, "camera {c}: dist {:?}", got.dist);
+        }
+        let cam = &report["cameras"][c];
+        assert_eq!(cam["name"], ["left", "right"][c]);
+        let k = |key: &str| cam[key][0].as_f64().unwrap();
+        assert!((k("k") - want.k[0][0]).abs() < 1e-6, "{cam}");
+        assert!((k("initial_k") - 1.01 * want.k[0][0]).abs() < 1e-9, "{cam}");
+        assert!(
+            (k("initial_dist") - 0.9 * want.dist[0]).abs() < 1e-12,
+            "{cam}"
+        );
+    }
+    // --fix-intrinsics keeps the documents' values, and the fit shows it.
+    let (report, rig, stderr) = run(&["--fix-intrinsics"]);
+    assert!(stderr.contains("intrinsics fixed"), "{stderr}");
+    assert_eq!(report["intrinsics_refined"], false);
+    assert!(report["rms_px"].as_f64().unwrap() > 0.1, "{report}");
+    let got = &rig.cameras[0].camera;
+    assert_eq!(got.k[0][0], 1.01 * truth[0].k[0][0]);
+    assert_eq!(got.dist[0], 0.9 * truth[0].dist[0]);
+}
+
 /// Bouguet's 14 per-view poses of each camera, as camera documents whose
 /// `views` hold them (t in metres; K from his summary, no distortion).
 fn bouguet_camera(side: &str, dir: &Path) -> PathBuf {
@@ -530,6 +605,23 @@ fn calib_stereo_refuses_bad_input() {
         .output()
         .unwrap();
     assert_eq!(run.status.code(), Some(2));
+    assert!(!out.exists(), "a failed run leaves no file");
+    // --fix-intrinsics needs the points of a joint refinement.
+    let run = vbhas()
+        .args(["calib", "stereo", "--fix-intrinsics", "--left"])
+        .arg(&l)
+        .arg("--right")
+        .arg(&r)
+        .arg("-o")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(run.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&run.stderr).contains("--points-left"),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
     assert!(!out.exists(), "a failed run leaves no file");
 }
 

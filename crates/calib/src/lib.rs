@@ -16,9 +16,10 @@
 //! - [`calibrate_tsai`]: Tsai's linear method and nonlinear refinement of
 //!   the κ1 model, coplanar or not, from one view of a target
 //!   ([`parse_tsai_points`] reads its `X,Y,Z,u,v` CSV).
-//! - [`calibrate_stereo`]: the relative pose of two calibrated cameras
-//!   from view pairs of a planar target, jointly refined
-//!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
+//! - [`calibrate_stereo`]: the relative pose of two cameras from view
+//!   pairs of a planar target, jointly refined with both cameras'
+//!   intrinsics and distortion as Bouguet's toolbox does, or with them
+//!   fixed ([`relative_pose_from_views`] is Bouguet's initial estimate), with
 //!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
 //!   [`rectification_map`], [`triangulate_linear`] and [`triangulate`].
 //! - [`detect_chessboard`]: a chessboard's inner corners in an image

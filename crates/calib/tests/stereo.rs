@@ -1,13 +1,15 @@
 //! Stereo (issue 4 item 7): relative pose from view pairs of a board seen
-//! by two known cameras, Bouguet's initial estimate from his 14 per-view
-//! poses, epipolar geometry, rectification, triangulation and bad input.
+//! by two known cameras, the joint refinement of both cameras' intrinsics
+//! (Bouguet's) against each camera's own Zhang calibration, Bouguet's
+//! initial estimate from his 14 per-view poses, epipolar geometry,
+//! rectification, triangulation and bad input.
 
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
 use vbhas_calib::{
     calibrate_plane, calibrate_stereo, epipolar_distance, rectification_map, rectify,
     rectify_point, relative_pose_from_views, triangulate, CalibError, Camera, Distortion,
-    Intrinsics, Pose, StereoOptions, ZhangOptions,
+    Intrinsics, Pose, StereoOptions, ViewPair, ZhangOptions,
 };
 
 /// Deterministic Gaussian noise (xorshift + Box–Muller).
@@ -368,7 +370,7 @@ fn intrinsic_errors(got: &Camera, truth: &Camera) -> [f64; 6] {
 
 /// Each camera calibrated by Zhang on its own views (as `vbhas calib
 /// plane` does: zero skew, k1 k2).
-fn zhang_cameras(model: &[[f64; 2]], views: &[(Vec<[f64; 2]>, Vec<[f64; 2]>)]) -> [Camera; 2] {
+fn zhang_cameras(model: &[[f64; 2]], views: &[ViewPair]) -> [Camera; 2] {
     let side = |right: bool| {
         let v: Vec<Vec<[f64; 2]>> = views
             .iter()

@@ -764,13 +764,18 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
 /// same target, view i of one paired with view i of the other), each
 /// camera's board pose per view is found with its own K and distortion,
 /// the median of the per-view relative poses starts (Bouguet's initial
-/// estimate), and Levenberg–Marquardt refines the relative pose with one
-/// board pose per pair on the reprojection error of both cameras. Without
-/// points, the per-view poses recorded in the two camera documents
-/// ("views", as `vbhas calib plane` writes them) give the initial estimate
-/// only. Writes a rig document: the left camera at the origin, the right
-/// one at the relative pose (t in metres); the report adds the essential
-/// and fundamental matrices and the rectification.
+/// estimate), and Levenberg–Marquardt refines, on the reprojection error
+/// of both cameras, the relative pose, one board pose per pair and both
+/// cameras' intrinsics and distortion (as Bouguet's toolbox does: fx, fy,
+/// cx, cy, k1, k2, and the skew, p1 p2 or k3 where a camera document has
+/// them non-zero); --fix-intrinsics holds the documents' intrinsics
+/// instead. Without points, the per-view poses recorded in the two camera
+/// documents ("views", as `vbhas calib plane` writes them) give the
+/// initial estimate only. Writes a rig document: the left camera at the
+/// origin, the right one at the relative pose (t in metres), each with its
+/// refined K and distortion; the report adds the essential and fundamental
+/// matrices, the rectification and each camera's intrinsics before and
+/// after.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
     vbhas calib stereo --left left.json --right right.json --points-left lv.json \
@@ -801,6 +806,10 @@ pub struct StereoArgs {
     /// Print a JSON report on stdout; needs -o for the rig document.
     #[arg(long, requires = "output")]
     pub json: bool,
+    /// Hold both cameras' intrinsics and distortion at their documents' values and
+    /// refine only the poses.
+    #[arg(long, requires = "points_left")]
+    pub fix_intrinsics: bool,
 }
 
 /// The `--json` report of `calib stereo`; field names are part of the interface.
@@ -809,6 +818,10 @@ struct StereoReport {
     method: &'static str,
     /// True when the joint refinement ran (points given).
     refined: bool,
+    /// True when it refined the cameras' intrinsics and distortion too.
+    intrinsics_refined: bool,
+    /// Each camera's intrinsics in the rig and as its document gave them.
+    cameras: [StereoCameraReport; 2],
     /// Right from left rotation vector, radians.
     om: [f64; 3],
     #[serde(rename = "R")]
@@ -838,6 +851,39 @@ struct StereoReport {
     iterations: usize,
     converged: bool,
     rectification: RectificationReport,
+}
+
+/// One camera of the `calib stereo` report.
+#[derive(Serialize)]
+struct StereoCameraReport {
+    name: String,
+    /// `[fx, fy, cx, cy, skew]`, px, as written to the rig.
+    k: [f64; 5],
+    /// `[k1, k2, p1, p2, k3]`, as written to the rig.
+    dist: [f64; 5],
+    /// The same from the camera document that was read.
+    initial_k: [f64; 5],
+    initial_dist: [f64; 5],
+}
+
+impl StereoCameraReport {
+    fn new(name: &str, cam: &vbhas_calib::Camera, initial: &vbhas_calib::Camera) -> Self {
+        let k = |c: &vbhas_calib::Camera| {
+            let i = &c.intrinsics;
+            [i.fx, i.fy, i.cx, i.cy, i.skew]
+        };
+        let d = |c: &vbhas_calib::Camera| {
+            let d = &c.distortion;
+            [d.k1, d.k2, d.p1, d.p2, d.k3]
+        };
+        StereoCameraReport {
+            name: name.to_string(),
+            k: k(cam),
+            dist: d(cam),
+            initial_k: k(initial),
+            initial_dist: d(initial),
+        }
+    }
 }
 
 #[derive(Serialize)]
@@ -905,7 +951,11 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
                 ));
             }
             let pairs: Vec<_> = vl.views.into_iter().zip(vr.views).collect();
-            let r = calibrate_stereo(&cam_l, &cam_r, &vl.model, &pairs, &StereoOptions::default())?;
+            let options = StereoOptions {
+                fix_intrinsics: args.fix_intrinsics,
+                ..StereoOptions::default()
+            };
+            let r = calibrate_stereo(&cam_l, &cam_r, &vl.model, &pairs, &options)?;
             (r.right_from_left, r.initial, scale, Some(r))
         }
         _ => {
@@ -934,19 +984,24 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
         rvec: rel.rvec,
         t: rel.t * per_metre,
     };
-    let fundamental = fundamental_matrix(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
-    let rect = rectify(&cam_l.intrinsics, &cam_r.intrinsics, &rel)?;
+    // The rig's cameras: refined by the joint refinement, else as read.
+    let (rig_l, rig_r) = match &result {
+        Some(r) => (r.left, r.right),
+        None => (cam_l, cam_r),
+    };
+    let fundamental = fundamental_matrix(&rig_l.intrinsics, &rig_r.intrinsics, &rel)?;
+    let rect = rectify(&rig_l.intrinsics, &rig_r.intrinsics, &rel)?;
     let mut left_doc = CameraDocument::from_camera(
         &vbhas_calib::Camera {
             pose: Pose::identity(),
-            ..cam_l
+            ..rig_l
         },
         doc_l.image_size,
     );
     let mut right_doc = CameraDocument::from_camera(
         &vbhas_calib::Camera {
             pose: rel_m,
-            ..cam_r
+            ..rig_r
         },
         doc_r.image_size,
     );
@@ -954,6 +1009,10 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
         left_doc.rms_px = Some(r.rms_left_px);
         right_doc.rms_px = Some(r.rms_right_px);
     }
+    let cameras = [
+        StereoCameraReport::new(&name_l, &rig_l, &cam_l),
+        StereoCameraReport::new(&name_r, &rig_r, &cam_r),
+    ];
     let rig = RigDocument {
         cameras: vec![
             NamedCamera {
@@ -974,12 +1033,18 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
             "stereo: {}",
             match &result {
                 Some(r) => format!(
-                    "{} view pairs, {} iterations, rms {:.4} px (left {:.4}, right {:.4})",
+                    "{} view pairs, {} iterations, rms {:.4} px (left {:.4}, right {:.4}), \
+                     intrinsics {}",
                     r.board_poses.len(),
                     r.iterations,
                     r.rms_px,
                     r.rms_left_px,
-                    r.rms_right_px
+                    r.rms_right_px,
+                    if r.intrinsics_refined {
+                        "refined"
+                    } else {
+                        "fixed"
+                    }
                 ),
                 None => "initial estimate from the documents' per-view poses".into(),
             }
@@ -998,6 +1063,8 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
         let report = StereoReport {
             method: "stereo",
             refined: result.is_some(),
+            intrinsics_refined: result.as_ref().is_some_and(|r| r.intrinsics_refined),
+            cameras,
             om: rel.rvec.into(),
             r: rows3(&rel.rotation()),
             t: rel.t.into(),
