@@ -355,22 +355,30 @@ fn stereo_fixture(dir: &Path) -> [PathBuf; 4] {
     paths
 }
 
+/// `vbhas calib stereo --unit mm` on the camera documents and planar views
+/// `[left, right, points-left, points-right]`, the rig to `out`.
+fn stereo_cmd([l, r, lv, rv]: [&Path; 4], out: &Path) -> assert_cmd::Command {
+    let mut cmd = vbhas();
+    cmd.args(["calib", "stereo", "--unit", "mm", "--left"])
+        .arg(l)
+        .arg("--right")
+        .arg(r)
+        .arg("--points-left")
+        .arg(lv)
+        .arg("--points-right")
+        .arg(rv)
+        .arg("-o")
+        .arg(out);
+    cmd
+}
+
 #[test]
 fn calib_stereo_writes_the_rig_of_a_synthetic_pair() {
     let dir = scratch();
     let [l, r, lv, rv] = stereo_fixture(dir.path());
     let out = dir.path().join("rig.json");
-    let run = vbhas()
-        .args(["calib", "stereo", "--unit", "mm", "--json", "--left"])
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("--points-left")
-        .arg(&lv)
-        .arg("--points-right")
-        .arg(&rv)
-        .arg("-o")
-        .arg(&out)
+    let run = stereo_cmd([&l, &r, &lv, &rv], &out)
+        .arg("--json")
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
@@ -418,18 +426,9 @@ fn calib_stereo_refines_both_cameras_intrinsics_into_the_rig() {
     }
     let out = dir.path().join("rig.json");
     let run = |extra: &[&str]| {
-        let run = vbhas()
-            .args(["calib", "stereo", "--unit", "mm", "--json", "--left"])
-            .arg(&l)
-            .arg("--right")
-            .arg(&r)
-            .arg("--points-left")
-            .arg(&lv)
-            .arg("--points-right")
-            .arg(&rv)
+        let run = stereo_cmd([&l, &r, &lv, &rv], &out)
+            .arg("--json")
             .args(extra)
-            .arg("-o")
-            .arg(&out)
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
@@ -556,20 +555,7 @@ fn calib_stereo_refuses_bad_input() {
     let dir = scratch();
     let [l, r, lv, rv] = stereo_fixture(dir.path());
     let out = dir.path().join("rig.json");
-    let cmd = |lv: &Path, rv: &Path| {
-        let mut c = vbhas();
-        c.args(["calib", "stereo", "--unit", "mm", "--left"])
-            .arg(&l)
-            .arg("--right")
-            .arg(&r)
-            .arg("--points-left")
-            .arg(lv)
-            .arg("--points-right")
-            .arg(rv)
-            .arg("-o")
-            .arg(&out);
-        c
-    };
+    let cmd = |lv: &Path, rv: &Path| stereo_cmd([&l, &r, lv, rv], &out);
     // Different numbers of views.
     let mut doc = PlanarViews::from_json(&std::fs::read(&rv).unwrap()).unwrap();
     doc.views.pop();
@@ -594,35 +580,27 @@ fn calib_stereo_refuses_bad_input() {
         &mut cmd(&edge, &rv),
         "view 1: the left image points are collinear",
     );
-    // Poses-only mode without per-view poses is bad usage.
-    let run = vbhas()
-        .args(["calib", "stereo", "--left"])
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(run.status.code(), Some(2));
-    assert!(!out.exists(), "a failed run leaves no file");
-    // --fix-intrinsics needs the points of a joint refinement.
-    let run = vbhas()
-        .args(["calib", "stereo", "--fix-intrinsics", "--left"])
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(run.status.code(), Some(2));
-    assert!(
-        String::from_utf8_lossy(&run.stderr).contains("--points-left"),
-        "{}",
-        String::from_utf8_lossy(&run.stderr)
-    );
-    assert!(!out.exists(), "a failed run leaves no file");
+    // Poses-only mode without per-view poses is bad usage, and so is
+    // --fix-intrinsics without the points of a joint refinement.
+    for (extra, says) in [
+        (None, "per-view poses"),
+        (Some("--fix-intrinsics"), "--points-left"),
+    ] {
+        let run = vbhas()
+            .args(["calib", "stereo", "--left"])
+            .arg(&l)
+            .arg("--right")
+            .arg(&r)
+            .args(extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(says), "{stderr}");
+        assert!(!out.exists(), "a failed run leaves no file");
+    }
 }
 
 #[test]

@@ -9,6 +9,12 @@ use vbhas_calib::{
     TsaiOptions, TsaiSensor,
 };
 
+// The stereo rig there is for the stereo tests.
+#[allow(dead_code)]
+mod common;
+
+use common::gauss;
+
 /// Willson's sample camera (shared/data/README.md): f = 70 mm,
 /// κ1 = −6e-4 mm⁻², T = (−100, −85, 2000) mm, R = 30°/1°/2°, Star-I
 /// sensor, principal point (+4, +8) px from the centre, s_x = 1.
@@ -27,21 +33,6 @@ fn willson() -> TsaiCamera {
 
 fn options() -> TsaiOptions {
     TsaiOptions::new(TsaiSensor::STAR_I, [287.5, 287.5])
-}
-
-/// Deterministic Gaussian noise (xorshift + Box–Muller).
-fn gauss(seed: u64) -> impl FnMut() -> f64 {
-    let mut state = seed;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
-    move || {
-        let (a, b) = (uniform(), uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
 }
 
 /// A 10 × 10 grid of points on each plane `z = zs[k]`: the points whose
