@@ -464,7 +464,11 @@ fn calib_stereo_refines_both_cameras_intrinsics_into_the_rig() {
             (k("initial_dist") - 0.9 * want.dist[0]).abs() < 1e-12,
             "{cam}"
         );
+        // Noise-free: the reported standard deviations vanish.
+        let sd = k("k_std");
+        assert!((0.0..1e-6).contains(&sd), "{cam}");
     }
+    assert_eq!(report["om_std"].as_array().unwrap().len(), 3);
     // --fix-intrinsics keeps the documents' values, and the fit shows it.
     let (report, rig, stderr) = run(&["--fix-intrinsics"]);
     assert!(stderr.contains("intrinsics fixed"), "{stderr}");
@@ -473,6 +477,11 @@ fn calib_stereo_refines_both_cameras_intrinsics_into_the_rig() {
     let got = &rig.cameras[0].camera;
     assert_eq!(got.k[0][0], 1.01 * truth[0].k[0][0]);
     assert_eq!(got.dist[0], 0.9 * truth[0].dist[0]);
+    assert_eq!(
+        report["cameras"][1]["k_std"],
+        serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0])
+    );
+    assert!(report["om_std"][0].as_f64().unwrap() > 0.0, "{report}");
 }
 
 /// Bouguet's 14 per-view poses of each camera, as camera documents whose
@@ -539,6 +548,7 @@ fn calib_stereo_from_bouguet_views_reproduces_his_initial_estimate() {
     assert_eq!(report["refined"], false);
     assert_eq!(report["views"], 14);
     assert!(report["rms_px"].is_null(), "{report}");
+    assert!(report["om_std"].is_null() && report["cameras"][0]["k_std"].is_null());
     let t_mm: Vec<f64> = report["t_m"]
         .as_array()
         .unwrap()

@@ -83,7 +83,7 @@ pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
     projection_matrix, rectification_map, rectify, rectify_point, relative_pose_from_views,
     triangulate, triangulate_linear, view_poses, Rectification, RectificationMap, StereoOptions,
-    StereoResult, Triangulated, ViewPair,
+    StereoResult, StereoUncertainty, Triangulated, ViewPair,
 };
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{

@@ -134,6 +134,22 @@ impl Default for StereoOptions {
     }
 }
 
+/// One standard deviation of the refined parameters, from the
+/// Gauss–Newton covariance `σ̂²·(JᵀJ)⁻¹` at the minimum with `σ̂²` the
+/// residual variance `|r|²/(m − n)` (Bouguet's toolbox prints three times
+/// these). Zero for a parameter that was held fixed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StereoUncertainty {
+    /// Of the relative rotation vector, rad.
+    pub rvec: Vector3<f64>,
+    /// Of the relative translation, target units.
+    pub t: Vector3<f64>,
+    /// Of each camera's (left, right) `[fx, fy, cx, cy, skew]`, px.
+    pub k: [[f64; 5]; 2],
+    /// Of each camera's `[k1, k2, p1, p2, k3]`.
+    pub dist: [[f64; 5]; 2],
+}
+
 /// A calibrated stereo pair.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoResult {
@@ -170,6 +186,9 @@ pub struct StereoResult {
     /// pixels ([`triangulate`]) and the point placed by its refined board
     /// pose, target units.
     pub triangulation_rms: f64,
+    /// Standard deviations of the refined parameters; `None` when the
+    /// problem has no more residuals than parameters or `JᵀJ` is singular.
+    pub std: Option<StereoUncertainty>,
     /// Levenberg–Marquardt iterations.
     pub iterations: usize,
     /// True when the refinement met a stopping rule before its limit.
@@ -351,6 +370,37 @@ impl Joint<'_> {
         }
     }
 
+    /// The standard deviations at the minimum `p` whose residuals and
+    /// Jacobian are `r`, `j`.
+    fn uncertainty(&self, r: &DVector<f64>, j: &DMatrix<f64>) -> Option<StereoUncertainty> {
+        let (m, n) = j.shape();
+        if m <= n {
+            return None;
+        }
+        let cov = j.tr_mul(j).cholesky()?.inverse() * (r.norm_squared() / (m - n) as f64);
+        let sd = |i: usize| cov[(i, i)].max(0.0).sqrt();
+        let mut out = StereoUncertainty {
+            rvec: Vector3::new(sd(0), sd(1), sd(2)),
+            t: Vector3::new(sd(3), sd(4), sd(5)),
+            k: [[0.0; 5]; 2],
+            dist: [[0.0; 5]; 2],
+        };
+        if let Some(free) = &self.free {
+            let cols = self.columns();
+            for (c, f) in free.iter().enumerate() {
+                for (q, (intrinsic, i)) in f.slots().into_iter().enumerate() {
+                    let v = sd(cols[c] + q);
+                    if intrinsic {
+                        out.k[c][i] = v;
+                    } else {
+                        out.dist[c][i] = v;
+                    }
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// Residuals (left u v, right u v per point, view by view) and their
     /// Jacobian.
     fn residuals(&self, p: &DVector<f64>) -> Option<(DVector<f64>, DMatrix<f64>)> {
@@ -519,9 +569,10 @@ pub fn calibrate_stereo(
             )));
         }
     }
-    let (r, _) = joint
+    let (r, j) = joint
         .residuals(&p)
         .ok_or_else(|| diverged("the refined poses put the board behind a camera".into()))?;
+    let std = joint.uncertainty(&r, &j);
     let (mut sl, mut sr) = (0.0, 0.0);
     for chunk in r.as_slice().chunks(4) {
         sl += chunk[0] * chunk[0] + chunk[1] * chunk[1];
@@ -576,6 +627,7 @@ pub fn calibrate_stereo(
         epipolar_mean_px: epi_sum / npts,
         epipolar_max_px: epi_max,
         triangulation_rms: (tri_sse / npts).sqrt(),
+        std,
         iterations: report.iterations,
         converged: report.converged,
     })

@@ -410,6 +410,24 @@ impl Layout {
         (k, d, poses)
     }
 
+    /// Where each moving camera parameter sits, in packing order: `(true,
+    /// i)` is `[fx, fy, cx, cy, skew][i]`, `(false, i)` is `[k1, k2, p1,
+    /// p2, k3][i]` (the order of [`Projection`]'s Jacobian rows).
+    pub(crate) fn slots(&self) -> Vec<(bool, usize)> {
+        let mut c = vec![(true, 0), (true, 1), (true, 2), (true, 3)];
+        if self.skew {
+            c.push((true, 4));
+        }
+        c.extend([(false, 0), (false, 1)]);
+        if self.tangential {
+            c.extend([(false, 2), (false, 3)]);
+        }
+        if self.k3 {
+            c.push((false, 4));
+        }
+        c
+    }
+
     /// Writes `∂(u, v)` of `pr` w.r.t. the moving camera parameters into
     /// rows `row`, `row + 1` of `j` from column `col`.
     pub(crate) fn fill_jacobian(
@@ -419,25 +437,13 @@ impl Layout {
         row: usize,
         col: usize,
     ) {
-        for a in 0..2 {
-            let (di, dd) = (&pr.d_intrinsics[a], &pr.d_distortion[a]);
-            let mut c = col;
-            let mut put = |v: f64| {
-                j[(row + a, c)] = v;
-                c += 1;
-            };
-            di[..4].iter().for_each(|&v| put(v));
-            if self.skew {
-                put(di[4]);
-            }
-            put(dd[0]);
-            put(dd[1]);
-            if self.tangential {
-                put(dd[2]);
-                put(dd[3]);
-            }
-            if self.k3 {
-                put(dd[4]);
+        for (c, (intrinsic, i)) in self.slots().into_iter().enumerate() {
+            for a in 0..2 {
+                j[(row + a, col + c)] = if intrinsic {
+                    pr.d_intrinsics[a][i]
+                } else {
+                    pr.d_distortion[a][i]
+                };
             }
         }
     }

@@ -264,13 +264,15 @@ fn intrinsic_errors(got: &Camera, truth: &Camera) -> [f64; 6] {
 /// without the intrinsics, at σ `noise_px` over `seeds`: per camera and
 /// parameter (fx, fy, cx, cy px, k1, k2) the RMS error over seeds of
 /// Zhang's and of the joint estimate, and the worst joint rotation (°) and
-/// relative baseline errors.
-fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64) {
+/// relative baseline errors, and the RMS of the joint errors in units of
+/// their reported standard deviations.
+fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64, f64) {
     let (left, right, rel) = rig();
     let truth = [left, right];
     // [separate, joint][camera][parameter]: sums of squared errors.
     let mut sse = [[[0.0f64; 6]; 2]; 2];
     let (mut worst_rot, mut worst_base) = (0.0f64, 0.0f64);
+    let (mut z, mut sigma_rot_deg) = (Vec::new(), 0.0);
     for seed in 0..seeds {
         let (model, views, _) = board_views(&left, &right, &rel, noise_px, seed);
         let [zl, zr] = zhang_cameras(&model, &views);
@@ -300,6 +302,27 @@ fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64
         );
         worst_rot = worst_rot.max(rot_deg);
         worst_base = worst_base.max(base_rel);
+        // Errors in units of the reported standard deviations.
+        let sd = r.std.unwrap();
+        let dr = r.right_from_left.rvec - rel.rvec;
+        let dt = r.right_from_left.t - rel.t;
+        for i in 0..3 {
+            z.push(dr[i] / sd.rvec[i]);
+            z.push(dt[i] / sd.t[i]);
+        }
+        for (c, cam) in [r.left, r.right].iter().enumerate() {
+            let e = intrinsic_errors(cam, &truth[c]);
+            let s = [
+                sd.k[c][0],
+                sd.k[c][1],
+                sd.k[c][2],
+                sd.k[c][3],
+                sd.dist[c][0],
+                sd.dist[c][1],
+            ];
+            z.extend(e.iter().zip(s).map(|(e, s)| e / s));
+        }
+        sigma_rot_deg += sd.rvec.norm().to_degrees() / seeds as f64;
         for (c, (z, j)) in [(zl, r.left), (zr, r.right)].iter().enumerate() {
             for (s, cam) in [z, j].into_iter().enumerate() {
                 for (k, e) in intrinsic_errors(cam, &truth[c]).iter().enumerate() {
@@ -309,6 +332,12 @@ fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64
         }
     }
     let rms = sse.map(|s| s.map(|c| c.map(|v| (v / seeds as f64).sqrt())));
+    let z_rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    eprintln!(
+        "σ {noise_px} px: reported σ of the rotation {sigma_rot_deg:.4}° (mean); errors over \
+         reported σ (pose, fx fy cx cy k1 k2): RMS {z_rms:.3} of {}",
+        z.len()
+    );
     let names = ["fx", "fy", "cx", "cy", "k1", "k2"];
     for (c, side) in ["left", "right"].iter().enumerate() {
         let row: Vec<String> = (0..6)
@@ -319,7 +348,7 @@ fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64
             row.join(", ")
         );
     }
-    (rms, worst_rot, worst_base)
+    (rms, worst_rot, worst_base, z_rms)
 }
 
 #[test]
@@ -328,7 +357,7 @@ fn joint_refinement_of_both_cameras_intrinsics() {
     // (b) At σ 0.2 px the joint estimate of both cameras' intrinsics is
     // nearer the truth than each camera's own Zhang calibration: the right
     // camera's board poses come from the left's through one rigid pose.
-    let (rms, rot_deg, base_rel) = separate_vs_joint(0.2, 8);
+    let (rms, rot_deg, base_rel, z_rms) = separate_vs_joint(0.2, 8);
     let agg = |s: usize, ks: std::ops::Range<usize>, scale: [[f64; 6]; 2]| {
         (0..2)
             .flat_map(|c| ks.clone().map(move |k| (c, k)))
@@ -362,11 +391,15 @@ fn joint_refinement_of_both_cameras_intrinsics() {
         "fx fy cx cy: {k_sep} → {k_joint} px"
     );
     assert!(d_joint < 0.98 * d_sep, "k1 k2: {d_sep} → {d_joint}");
+    // The reported standard deviations describe those errors (0.92
+    // measured over 144 values; 1 for exact ones).
+    assert!((0.7..1.3).contains(&z_rms), "errors / σ: RMS {z_rms}");
     // (a) The issue's bounds. With the intrinsics free, the relative rotation
     // is only as good as the principal points (1 px ≈ 0.1° at f 533 px):
-    // at σ 0.2 px on these 12 views it is off by up to 0.4° (above), as in
-    // Bouguet's own stereo result (±0.17° at 3σ); the bounds hold at σ 0.02.
-    let (_, rot_deg, base_rel) = separate_vs_joint(0.02, 4);
+    // at σ 0.2 px on these 12 views its reported σ is 0.29° and it is off by
+    // up to 0.4° (above), as in Bouguet's own stereo result (±0.17° at 3σ);
+    // the bounds hold at σ 0.02 px.
+    let (_, rot_deg, base_rel, _) = separate_vs_joint(0.02, 4);
     assert!(rot_deg < 0.05, "rotation error {rot_deg}°");
     assert!(base_rel < 1e-3, "baseline error {base_rel}");
 }

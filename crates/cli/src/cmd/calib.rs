@@ -834,6 +834,10 @@ struct StereoReport {
     rotation_deg: f64,
     initial_om: [f64; 3],
     initial_t: [f64; 3],
+    /// One standard deviation of `om` (rad) and `t` (target units) after a
+    /// joint refinement; null without points.
+    om_std: Option<[f64; 3]>,
+    t_std: Option<[f64; 3]>,
     /// `[T]×·R`, T in metres.
     essential: [[f64; 3]; 3],
     /// On undistorted pixels, unit Frobenius norm.
@@ -864,10 +868,19 @@ struct StereoCameraReport {
     /// The same from the camera document that was read.
     initial_k: [f64; 5],
     initial_dist: [f64; 5],
+    /// One standard deviation of `k` and `dist` after a joint refinement
+    /// (zero where held fixed); null without points.
+    k_std: Option<[f64; 5]>,
+    dist_std: Option<[f64; 5]>,
 }
 
 impl StereoCameraReport {
-    fn new(name: &str, cam: &vbhas_calib::Camera, initial: &vbhas_calib::Camera) -> Self {
+    fn new(
+        name: &str,
+        cam: &vbhas_calib::Camera,
+        initial: &vbhas_calib::Camera,
+        std: Option<([f64; 5], [f64; 5])>,
+    ) -> Self {
         let k = |c: &vbhas_calib::Camera| {
             let i = &c.intrinsics;
             [i.fx, i.fy, i.cx, i.cy, i.skew]
@@ -882,6 +895,8 @@ impl StereoCameraReport {
             dist: d(cam),
             initial_k: k(initial),
             initial_dist: d(initial),
+            k_std: std.map(|s| s.0),
+            dist_std: std.map(|s| s.1),
         }
     }
 }
@@ -1009,9 +1024,11 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
         left_doc.rms_px = Some(r.rms_left_px);
         right_doc.rms_px = Some(r.rms_right_px);
     }
+    let std = result.as_ref().and_then(|r| r.std);
+    let cam_std = |c: usize| std.map(|s| (s.k[c], s.dist[c]));
     let cameras = [
-        StereoCameraReport::new(&name_l, &rig_l, &cam_l),
-        StereoCameraReport::new(&name_r, &rig_r, &cam_r),
+        StereoCameraReport::new(&name_l, &rig_l, &cam_l, cam_std(0)),
+        StereoCameraReport::new(&name_r, &rig_r, &cam_r, cam_std(1)),
     ];
     let rig = RigDocument {
         cameras: vec![
@@ -1074,6 +1091,8 @@ fn stereo(args: StereoArgs) -> anyhow::Result<()> {
             rotation_deg: angle_deg,
             initial_om: initial.rvec.into(),
             initial_t: initial.t.into(),
+            om_std: std.map(|s| s.rvec.into()),
+            t_std: std.map(|s| s.t.into()),
             essential: rows3(&essential_matrix(&rel_m)),
             fundamental: rows3(&fundamental),
             rms_px: result.as_ref().map(|r| r.rms_px),
