@@ -827,6 +827,8 @@ fn tsai(args: TsaiArgs) -> anyhow::Result<()> {
 #[command(after_help = "Examples:\n  \
     vbhas calib stereo --left left.json --right right.json --points-left lv.json \
     --points-right rv.json --unit mm -o rig.json --json | jq .baseline\n  \
+    vbhas calib stereo --left left.json --right right.json --points-left lv.json \
+    --points-right rv.json --unit mm --fix-intrinsics -o rig.json\n  \
     vbhas calib stereo --left left.json --right right.json -o rig.json")]
 pub struct StereoArgs {
     /// The left camera document (K and distortion; its views for the poses-only mode).
