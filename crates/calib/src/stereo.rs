@@ -311,6 +311,12 @@ fn free_parameters(camera: &Camera) -> Layout {
 /// The joint problem: `p = [rel rvec, rel t, left camera…, right camera…,
 /// (rvec_i, t_i)…]`, the camera blocks present only when the intrinsics
 /// move (`free`; each laid out as [`Layout::pack_camera`]).
+///
+/// Parameters mix pixels, radians, target units and unitless lens terms
+/// without rescaling: [`lm::minimise`] damps with Marquardt's `diag(JᵀJ)`,
+/// which makes its steps independent of each parameter's unit, and the
+/// f64 normal equations of ~100 parameters keep their precision (the
+/// noise-free tests recover every intrinsic to 1e-12 relative).
 struct Joint<'a> {
     left: &'a Camera,
     right: &'a Camera,
