@@ -366,22 +366,30 @@ fn stereo_fixture(dir: &Path) -> [PathBuf; 4] {
     paths
 }
 
+/// `vbhas calib stereo --unit mm` on the camera documents and planar views
+/// `[left, right, points-left, points-right]`, the rig to `out`.
+fn stereo_cmd([l, r, lv, rv]: [&Path; 4], out: &Path) -> assert_cmd::Command {
+    let mut cmd = vbhas();
+    cmd.args(["calib", "stereo", "--unit", "mm", "--left"])
+        .arg(l)
+        .arg("--right")
+        .arg(r)
+        .arg("--points-left")
+        .arg(lv)
+        .arg("--points-right")
+        .arg(rv)
+        .arg("-o")
+        .arg(out);
+    cmd
+}
+
 #[test]
 fn calib_stereo_writes_the_rig_of_a_synthetic_pair() {
     let dir = scratch();
     let [l, r, lv, rv] = stereo_fixture(dir.path());
     let out = dir.path().join("rig.json");
-    let run = vbhas()
-        .args(["calib", "stereo", "--unit", "mm", "--json", "--left"])
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("--points-left")
-        .arg(&lv)
-        .arg("--points-right")
-        .arg(&rv)
-        .arg("-o")
-        .arg(&out)
+    let run = stereo_cmd([&l, &r, &lv, &rv], &out)
+        .arg("--json")
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&run.stderr);
@@ -410,6 +418,81 @@ fn calib_stereo_writes_the_rig_of_a_synthetic_pair() {
         cams[1].1.pose.t
     );
     assert!((cams[1].1.pose.rvec.y + 0.05).abs() < 1e-9);
+}
+
+#[test]
+fn calib_stereo_refines_both_cameras_intrinsics_into_the_rig() {
+    let dir = scratch();
+    let [l, r, lv, rv] = stereo_fixture(dir.path());
+    // Camera documents off the truth: fx +1 %, cx +3 px, cy −2 px, k1 ×0.9.
+    let mut truth = Vec::new();
+    for path in [&l, &r] {
+        let mut doc = CameraDocument::from_json(&std::fs::read(path).unwrap()).unwrap();
+        truth.push(doc.clone());
+        doc.k[0][0] *= 1.01;
+        doc.k[0][2] += 3.0;
+        doc.k[1][2] -= 2.0;
+        doc.dist[0] *= 0.9;
+        std::fs::write(path, doc.to_json().unwrap()).unwrap();
+    }
+    let out = dir.path().join("rig.json");
+    let run = |extra: &[&str]| {
+        let run = stereo_cmd([&l, &r, &lv, &rv], &out)
+            .arg("--json")
+            .args(extra)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr).into_owned();
+        assert!(run.status.success(), "{stderr}");
+        let report: serde_json::Value = serde_json::from_str(&stdout_of(&run)).unwrap();
+        let rig = vbhas_calib::RigDocument::from_json(&std::fs::read(&out).unwrap()).unwrap();
+        (report, rig, stderr)
+    };
+    // The default refines the intrinsics: the rig and the report carry the truth.
+    let (report, rig, stderr) = run(&[]);
+    assert!(stderr.contains("intrinsics refined"), "{stderr}");
+    assert_eq!(report["intrinsics_refined"], true);
+    assert!(report["rms_px"].as_f64().unwrap() < 1e-6, "{report}");
+    for (c, want) in truth.iter().enumerate() {
+        let got = &rig.cameras[c].camera;
+        for (g, w) in got.k.iter().flatten().zip(want.k.iter().flatten()) {
+            assert!(
+                (g - w).abs() < 1e-6,
+                "camera {c}: K {:?} vs {:?}",
+                got.k,
+                want.k
+            );
+        }
+        for (g, w) in got.dist.iter().zip(&want.dist) {
+            assert!((g - w).abs() < 1e-9, "camera {c}: dist {:?}", got.dist);
+        }
+        let cam = &report["cameras"][c];
+        assert_eq!(cam["name"], ["left", "right"][c]);
+        let k = |key: &str| cam[key][0].as_f64().unwrap();
+        assert!((k("k") - want.k[0][0]).abs() < 1e-6, "{cam}");
+        assert!((k("initial_k") - 1.01 * want.k[0][0]).abs() < 1e-9, "{cam}");
+        assert!(
+            (k("initial_dist") - 0.9 * want.dist[0]).abs() < 1e-12,
+            "{cam}"
+        );
+        // Noise-free: the reported standard deviations vanish.
+        let sd = k("k_std");
+        assert!((0.0..1e-6).contains(&sd), "{cam}");
+    }
+    assert_eq!(report["om_std"].as_array().unwrap().len(), 3);
+    // --fix-intrinsics keeps the documents' values, and the fit shows it.
+    let (report, rig, stderr) = run(&["--fix-intrinsics"]);
+    assert!(stderr.contains("intrinsics fixed"), "{stderr}");
+    assert_eq!(report["intrinsics_refined"], false);
+    assert!(report["rms_px"].as_f64().unwrap() > 0.1, "{report}");
+    let got = &rig.cameras[0].camera;
+    assert_eq!(got.k[0][0], 1.01 * truth[0].k[0][0]);
+    assert_eq!(got.dist[0], 0.9 * truth[0].dist[0]);
+    assert_eq!(
+        report["cameras"][1]["k_std"],
+        serde_json::json!([0.0, 0.0, 0.0, 0.0, 0.0])
+    );
+    assert!(report["om_std"][0].as_f64().unwrap() > 0.0, "{report}");
 }
 
 /// Bouguet's 14 per-view poses of each camera, as camera documents whose
@@ -476,6 +559,7 @@ fn calib_stereo_from_bouguet_views_reproduces_his_initial_estimate() {
     assert_eq!(report["refined"], false);
     assert_eq!(report["views"], 14);
     assert!(report["rms_px"].is_null(), "{report}");
+    assert!(report["om_std"].is_null() && report["cameras"][0]["k_std"].is_null());
     let t_mm: Vec<f64> = report["t_m"]
         .as_array()
         .unwrap()
@@ -492,20 +576,7 @@ fn calib_stereo_refuses_bad_input() {
     let dir = scratch();
     let [l, r, lv, rv] = stereo_fixture(dir.path());
     let out = dir.path().join("rig.json");
-    let cmd = |lv: &Path, rv: &Path| {
-        let mut c = vbhas();
-        c.args(["calib", "stereo", "--unit", "mm", "--left"])
-            .arg(&l)
-            .arg("--right")
-            .arg(&r)
-            .arg("--points-left")
-            .arg(lv)
-            .arg("--points-right")
-            .arg(rv)
-            .arg("-o")
-            .arg(&out);
-        c
-    };
+    let cmd = |lv: &Path, rv: &Path| stereo_cmd([&l, &r, lv, rv], &out);
     // Different numbers of views.
     let mut doc = PlanarViews::from_json(&std::fs::read(&rv).unwrap()).unwrap();
     doc.views.pop();
@@ -530,18 +601,27 @@ fn calib_stereo_refuses_bad_input() {
         &mut cmd(&edge, &rv),
         "view 1: the left image points are collinear",
     );
-    // Poses-only mode without per-view poses is bad usage.
-    let run = vbhas()
-        .args(["calib", "stereo", "--left"])
-        .arg(&l)
-        .arg("--right")
-        .arg(&r)
-        .arg("-o")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert_eq!(run.status.code(), Some(2));
-    assert!(!out.exists(), "a failed run leaves no file");
+    // Poses-only mode without per-view poses is bad usage, and so is
+    // --fix-intrinsics without the points of a joint refinement.
+    for (extra, says) in [
+        (None, "per-view poses"),
+        (Some("--fix-intrinsics"), "--points-left"),
+    ] {
+        let run = vbhas()
+            .args(["calib", "stereo", "--left"])
+            .arg(&l)
+            .arg("--right")
+            .arg(&r)
+            .args(extra)
+            .arg("-o")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(says), "{stderr}");
+        assert!(!out.exists(), "a failed run leaves no file");
+    }
 }
 
 #[test]

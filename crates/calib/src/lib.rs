@@ -16,9 +16,10 @@
 //! - [`calibrate_tsai`]: Tsai's linear method and nonlinear refinement of
 //!   the κ1 model, coplanar or not, from one view of a target
 //!   ([`parse_tsai_points`] reads its `X,Y,Z,u,v` CSV).
-//! - [`calibrate_stereo`]: the relative pose of two calibrated cameras
-//!   from view pairs of a planar target, jointly refined
-//!   ([`relative_pose_from_views`] is Bouguet's initial estimate), with
+//! - [`calibrate_stereo`]: the relative pose of two cameras from view
+//!   pairs of a planar target, jointly refined with both cameras'
+//!   intrinsics and distortion as Bouguet's toolbox does, or with them
+//!   fixed ([`relative_pose_from_views`] is Bouguet's initial estimate), with
 //!   [`fundamental_matrix`], [`epipolar_distance`], [`rectify`] and
 //!   [`rectification_map`] ([`rectify_pair`], [`remap_into`] for images),
 //!   [`triangulate_linear`] and [`triangulate`] (two or more cameras).
@@ -83,8 +84,8 @@ pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
     projection_matrix, rectification_map, rectify, rectify_pair, rectify_point,
     relative_pose_from_views, remap_into, triangulate, triangulate_linear, view_poses,
-    Rectification, RectificationMap, RectifiedPair, StereoOptions, StereoResult, Triangulated,
-    ViewPair,
+    Rectification, RectificationMap, RectifiedPair, StereoOptions, StereoResult, StereoUncertainty,
+    Triangulated, ViewPair,
 };
 pub use tsai::{TsaiCamera, TsaiSensor};
 pub use tsai_calibration::{

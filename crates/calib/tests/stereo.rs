@@ -1,6 +1,8 @@
 //! Stereo (issue 4 item 7): relative pose from view pairs of a board seen
-//! by two known cameras, Bouguet's initial estimate from his 14 per-view
-//! poses, epipolar geometry, rectification, triangulation and bad input.
+//! by two known cameras, the joint refinement of both cameras' intrinsics
+//! (Bouguet's) against each camera's own Zhang calibration, Bouguet's
+//! initial estimate from his 14 per-view poses, epipolar geometry,
+//! rectification, triangulation and bad input.
 
 use nalgebra::{Matrix3, Vector3};
 use std::path::PathBuf;
@@ -10,116 +12,10 @@ use vbhas_calib::{
     Pose, StereoOptions,
 };
 
-/// Deterministic Gaussian noise (xorshift + Box–Muller).
-fn gauss(seed: u64) -> impl FnMut() -> f64 {
-    let mut state = seed;
-    let mut uniform = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
-    move || {
-        let (a, b) = (uniform(), uniform());
-        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
-    }
-}
+mod common;
 
-/// Two cameras shaped like Bouguet's pair (640×480, f ≈ 535 px, some
-/// barrel distortion), the right one 100 mm to the side and turned 3°.
-fn rig() -> (Camera, Camera, Pose) {
-    let left = Camera {
-        intrinsics: Intrinsics {
-            fx: 533.0,
-            fy: 533.2,
-            cx: 341.6,
-            cy: 234.3,
-            skew: 0.0,
-        },
-        distortion: Distortion {
-            k1: -0.29,
-            k2: 0.11,
-            ..Distortion::NONE
-        },
-        pose: Pose::identity(),
-    };
-    let right = Camera {
-        intrinsics: Intrinsics {
-            fx: 537.0,
-            fy: 536.6,
-            cx: 326.5,
-            cy: 249.3,
-            skew: 0.0,
-        },
-        distortion: Distortion {
-            k1: -0.28,
-            k2: 0.09,
-            ..Distortion::NONE
-        },
-        pose: Pose::identity(),
-    };
-    let rel = Pose {
-        rvec: Vector3::new(0.01, -0.05, 0.004),
-        t: Vector3::new(-99.8, 1.1, 0.5),
-    };
-    (left, right, rel)
-}
-
-/// A 9×6 board of 30 mm squares seen in 12 poses, 450–650 mm away.
-#[allow(clippy::type_complexity)]
-fn board_views(
-    left: &Camera,
-    right: &Camera,
-    rel: &Pose,
-    noise_px: f64,
-) -> (
-    Vec<[f64; 2]>,
-    Vec<(Vec<[f64; 2]>, Vec<[f64; 2]>)>,
-    Vec<Pose>,
-) {
-    let model: Vec<[f64; 2]> = (0..6)
-        .flat_map(|j| (0..9).map(move |i| [30.0 * i as f64 - 120.0, 30.0 * j as f64 - 75.0]))
-        .collect();
-    let mut noise = gauss(0x57E2_E0C0_FFEE_0001);
-    let mut views = Vec::new();
-    let mut poses = Vec::new();
-    for v in 0..12 {
-        let a = v as f64;
-        let board = Pose {
-            rvec: Vector3::new(
-                0.4 * (0.9 * a).sin(),
-                0.35 * (1.3 * a + 0.5).cos(),
-                0.2 * (0.7 * a).sin(),
-            ),
-            t: Vector3::new(
-                50.0 + 25.0 * (1.1 * a).sin(),
-                15.0 * (0.8 * a).cos(),
-                550.0 + 100.0 * (0.6 * a).sin(),
-            ),
-        };
-        let r_right = rel.rotation() * board.rotation();
-        let right_pose = Pose::from_rotation(&r_right, rel.rotation() * board.t + rel.t);
-        let mut see = |cam: &Camera, pose: Pose| -> Vec<[f64; 2]> {
-            let c = Camera { pose, ..*cam };
-            model
-                .iter()
-                .map(|p| {
-                    let [u, v] = c.project(&Vector3::new(p[0], p[1], 0.0)).unwrap();
-                    assert!(
-                        (0.0..640.0).contains(&u) && (0.0..480.0).contains(&v),
-                        "{u} {v}"
-                    );
-                    [u + noise_px * noise(), v + noise_px * noise()]
-                })
-                .collect()
-        };
-        let pl = see(left, board);
-        let pr = see(right, right_pose);
-        views.push((pl, pr));
-        poses.push(board);
-    }
-    (model, views, poses)
-}
+use common::gauss;
+use common::stereo_rig::{board_views, rig, zhang_cameras};
 
 fn rotation_error_deg(a: &Pose, b: &Pose) -> f64 {
     let d = a.rotation() * b.rotation().transpose();
@@ -130,10 +26,16 @@ fn rotation_error_deg(a: &Pose, b: &Pose) -> f64 {
 
 #[test]
 fn synthetic_rig_relative_pose() {
+    // Two cameras whose intrinsics are known exactly: held fixed, only the
+    // poses are refined (with the intrinsics free see below).
     let (left, right, rel) = rig();
+    let known = StereoOptions {
+        fix_intrinsics: true,
+        ..StereoOptions::default()
+    };
     for noise in [0.0, 0.2] {
-        let (model, views, _) = board_views(&left, &right, &rel, noise);
-        let r = calibrate_stereo(&left, &right, &model, &views, &StereoOptions::default()).unwrap();
+        let (model, views, _) = board_views(&left, &right, &rel, noise, 0);
+        let r = calibrate_stereo(&left, &right, &model, &views, &known).unwrap();
         let rot_deg = rotation_error_deg(&r.right_from_left, &rel);
         let base_rel = (r.baseline() - rel.t.norm()).abs() / rel.t.norm();
         let init_deg = rotation_error_deg(&r.initial, &rel);
@@ -209,7 +111,7 @@ fn bouguet_initial_relative_pose_from_his_views() {
 #[test]
 fn epipolar_geometry_rectification_and_triangulation() {
     let (left, right, rel) = rig();
-    let (model, views, boards) = board_views(&left, &right, &rel, 0.0);
+    let (model, views, boards) = board_views(&left, &right, &rel, 0.0, 0);
     let r = calibrate_stereo(&left, &right, &model, &views, &StereoOptions::default()).unwrap();
     let rect = rectify(&left.intrinsics, &right.intrinsics, &r.right_from_left).unwrap();
     let ideal = |c: &Camera, p: [f64; 2]| {
@@ -292,7 +194,7 @@ fn epipolar_geometry_rectification_and_triangulation() {
 #[test]
 fn stereo_bad_input_is_refused() {
     let (left, right, rel) = rig();
-    let (model, views, _) = board_views(&left, &right, &rel, 0.0);
+    let (model, views, _) = board_views(&left, &right, &rel, 0.0, 0);
     let o = StereoOptions::default();
     let e = calibrate_stereo(&left, &right, &model, &[], &o).unwrap_err();
     assert!(matches!(e, CalibError::TooFewViews { .. }), "{e}");
@@ -333,8 +235,9 @@ fn stereo_bad_input_is_refused() {
             max_iterations: 1,
             ..Default::default()
         },
+        ..StereoOptions::default()
     };
-    let (_, noisy, _) = board_views(&left, &right, &rel, 0.3);
+    let (_, noisy, _) = board_views(&left, &right, &rel, 0.3, 0);
     let e = calibrate_stereo(&left, &right, &model, &noisy, &tight).unwrap_err();
     assert!(matches!(e, CalibError::Diverged { .. }), "{e}");
     // Triangulating parallel rays.
@@ -459,4 +362,229 @@ fn rectified_pair_of_posed_cameras() {
             .contains("640x480 px but the destination 10x10"),
         "{e}"
     );
+}
+
+/// Errors of one camera's intrinsics against the truth: fx, fy, cx, cy in
+/// px, k1, k2 (unitless).
+fn intrinsic_errors(got: &Camera, truth: &Camera) -> [f64; 6] {
+    let (a, b) = (&got.intrinsics, &truth.intrinsics);
+    let (c, d) = (&got.distortion, &truth.distortion);
+    [
+        a.fx - b.fx,
+        a.fy - b.fy,
+        a.cx - b.cx,
+        a.cy - b.cy,
+        c.k1 - d.k1,
+        c.k2 - d.k2,
+    ]
+}
+
+/// Zhang per camera on its own views, then the stereo refinement with and
+/// without the intrinsics, at σ `noise_px` over `seeds`: per camera and
+/// parameter (fx, fy, cx, cy px, k1, k2) the RMS error over seeds of
+/// Zhang's and of the joint estimate, and the worst joint rotation (°) and
+/// relative baseline errors, and the RMS of the joint errors in units of
+/// their reported standard deviations.
+fn separate_vs_joint(noise_px: f64, seeds: u64) -> ([[[f64; 6]; 2]; 2], f64, f64, f64) {
+    let (left, right, rel) = rig();
+    let truth = [left, right];
+    // [separate, joint][camera][parameter]: sums of squared errors.
+    let mut sse = [[[0.0f64; 6]; 2]; 2];
+    let (mut worst_rot, mut worst_base) = (0.0f64, 0.0f64);
+    let (mut z, mut sigma_rot_deg) = (Vec::new(), 0.0);
+    for seed in 0..seeds {
+        let (model, views, _) = board_views(&left, &right, &rel, noise_px, seed);
+        let [zl, zr] = zhang_cameras(&model, &views);
+        let r = calibrate_stereo(&zl, &zr, &model, &views, &StereoOptions::default()).unwrap();
+        let fixed = StereoOptions {
+            fix_intrinsics: true,
+            ..StereoOptions::default()
+        };
+        let f = calibrate_stereo(&zl, &zr, &model, &views, &fixed).unwrap();
+        assert!(r.intrinsics_refined && !f.intrinsics_refined);
+        assert_eq!(
+            (f.left.intrinsics, f.right.distortion),
+            (zl.intrinsics, zr.distortion)
+        );
+        // The joint optimum fits at least as well as the one with fixed intrinsics.
+        assert!(r.rms_px <= f.rms_px + 1e-12, "{} {}", r.rms_px, f.rms_px);
+        let rot_deg = rotation_error_deg(&r.right_from_left, &rel);
+        let base_rel = (r.baseline() - rel.t.norm()).abs() / rel.t.norm();
+        eprintln!(
+            "σ {noise_px} px seed {seed}: joint rotation {rot_deg:.4}°, baseline {base_rel:.2e}, \
+             rms {:.4} px, {} iterations; Zhang's intrinsics fixed: rotation {:.4}°, baseline \
+             {:.2e}",
+            r.rms_px,
+            r.iterations,
+            rotation_error_deg(&f.right_from_left, &rel),
+            (f.baseline() - rel.t.norm()).abs() / rel.t.norm()
+        );
+        worst_rot = worst_rot.max(rot_deg);
+        worst_base = worst_base.max(base_rel);
+        // Errors in units of the reported standard deviations.
+        let sd = r.std.unwrap();
+        let dr = r.right_from_left.rvec - rel.rvec;
+        let dt = r.right_from_left.t - rel.t;
+        for i in 0..3 {
+            z.push(dr[i] / sd.rvec[i]);
+            z.push(dt[i] / sd.t[i]);
+        }
+        for (c, cam) in [r.left, r.right].iter().enumerate() {
+            let e = intrinsic_errors(cam, &truth[c]);
+            let s = [
+                sd.k[c][0],
+                sd.k[c][1],
+                sd.k[c][2],
+                sd.k[c][3],
+                sd.dist[c][0],
+                sd.dist[c][1],
+            ];
+            z.extend(e.iter().zip(s).map(|(e, s)| e / s));
+        }
+        sigma_rot_deg += sd.rvec.norm().to_degrees() / seeds as f64;
+        for (c, (z, j)) in [(zl, r.left), (zr, r.right)].iter().enumerate() {
+            for (s, cam) in [z, j].into_iter().enumerate() {
+                for (k, e) in intrinsic_errors(cam, &truth[c]).iter().enumerate() {
+                    sse[s][c][k] += e * e;
+                }
+            }
+        }
+    }
+    let rms = sse.map(|s| s.map(|c| c.map(|v| (v / seeds as f64).sqrt())));
+    let z_rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    eprintln!(
+        "σ {noise_px} px: reported σ of the rotation {sigma_rot_deg:.4}° (mean); errors over \
+         reported σ (pose, fx fy cx cy k1 k2): RMS {z_rms:.3} of {}",
+        z.len()
+    );
+    let names = ["fx", "fy", "cx", "cy", "k1", "k2"];
+    for (c, side) in ["left", "right"].iter().enumerate() {
+        let row: Vec<String> = (0..6)
+            .map(|k| format!("{} {:.3e} → {:.3e}", names[k], rms[0][c][k], rms[1][c][k]))
+            .collect();
+        eprintln!(
+            "σ {noise_px} px, {side} RMS error, Zhang → joint: {}",
+            row.join(", ")
+        );
+    }
+    (rms, worst_rot, worst_base, z_rms)
+}
+
+#[test]
+fn joint_refinement_of_both_cameras_intrinsics() {
+    let (left, right, _) = rig();
+    // (b) At σ 0.2 px the joint estimate of both cameras' intrinsics is
+    // nearer the truth than each camera's own Zhang calibration: the right
+    // camera's board poses come from the left's through one rigid pose.
+    let (rms, rot_deg, base_rel, z_rms) = separate_vs_joint(0.2, 8);
+    let agg = |s: usize, ks: std::ops::Range<usize>, scale: [[f64; 6]; 2]| {
+        (0..2)
+            .flat_map(|c| ks.clone().map(move |k| (c, k)))
+            .map(|(c, k)| (rms[s][c][k] / scale[c][k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    let px = [[1.0; 6]; 2];
+    let rel_to = |c: &Camera| {
+        [
+            1.0,
+            1.0,
+            1.0,
+            1.0,
+            c.distortion.k1.abs(),
+            c.distortion.k2.abs(),
+        ]
+    };
+    let dist = [rel_to(&left), rel_to(&right)];
+    let (k_sep, k_joint) = (agg(0, 0..4, px), agg(1, 0..4, px));
+    let (d_sep, d_joint) = (agg(0, 4..6, dist), agg(1, 4..6, dist));
+    eprintln!(
+        "σ 0.2 px: fx fy cx cy aggregate RMS {k_sep:.3} → {k_joint:.3} px ({:.2}×), k1 k2 \
+         relative {d_sep:.4} → {d_joint:.4} ({:.2}×); worst joint rotation {rot_deg:.3}°, \
+         baseline {base_rel:.2e}",
+        k_joint / k_sep,
+        d_joint / d_sep
+    );
+    assert!(
+        k_joint < 0.85 * k_sep,
+        "fx fy cx cy: {k_sep} → {k_joint} px"
+    );
+    assert!(d_joint < 0.98 * d_sep, "k1 k2: {d_sep} → {d_joint}");
+    // The reported standard deviations describe those errors (0.92
+    // measured over 144 values; 1 for exact ones).
+    assert!((0.7..1.3).contains(&z_rms), "errors / σ: RMS {z_rms}");
+    // (a) The issue's bounds. With the intrinsics free, the relative rotation
+    // is only as good as the principal points (1 px ≈ 0.1° at f 533 px):
+    // at σ 0.2 px on these 12 views its reported σ is 0.29° and it is off by
+    // up to 0.4° (above), as in Bouguet's own stereo result (±0.17° at 3σ);
+    // the bounds hold at σ 0.02 px.
+    let (_, rot_deg, base_rel, _) = separate_vs_joint(0.02, 4);
+    assert!(rot_deg < 0.05, "rotation error {rot_deg}°");
+    assert!(base_rel < 1e-3, "baseline error {base_rel}");
+}
+
+#[test]
+fn joint_refinement_is_exact_without_noise() {
+    let (left, right, rel) = rig();
+    let (model, views, _) = board_views(&left, &right, &rel, 0.0, 0);
+    // From Zhang's calibrations, and from cameras set well off the truth.
+    let [zl, zr] = zhang_cameras(&model, &views);
+    let off = |c: &Camera| Camera {
+        intrinsics: Intrinsics {
+            fx: c.intrinsics.fx * 1.01,
+            fy: c.intrinsics.fy * 0.99,
+            cx: c.intrinsics.cx + 4.0,
+            cy: c.intrinsics.cy - 3.0,
+            skew: 0.0,
+        },
+        distortion: Distortion {
+            k1: c.distortion.k1 * 0.9,
+            k2: c.distortion.k2 * 1.2,
+            ..Distortion::NONE
+        },
+        pose: Pose::identity(),
+    };
+    for (start, [l0, r0]) in [
+        ("Zhang", [zl, zr]),
+        ("perturbed", [off(&left), off(&right)]),
+    ] {
+        let r = calibrate_stereo(&l0, &r0, &model, &views, &StereoOptions::default()).unwrap();
+        let mut worst = 0.0f64;
+        for (got, want) in [(&r.left, &left), (&r.right, &right)] {
+            let e = intrinsic_errors(got, want);
+            let scale = [
+                want.intrinsics.fx,
+                want.intrinsics.fy,
+                want.intrinsics.cx,
+                want.intrinsics.cy,
+                want.distortion.k1,
+                want.distortion.k2,
+            ];
+            for (e, s) in e.iter().zip(scale) {
+                worst = worst.max((e / s).abs());
+            }
+        }
+        let rot_deg = rotation_error_deg(&r.right_from_left, &rel);
+        let t_rel = (r.right_from_left.t - rel.t).norm() / rel.t.norm();
+        eprintln!(
+            "noise-free from {start}: intrinsics {worst:.2e} relative, rotation {rot_deg:.2e}°, \
+             T {t_rel:.2e} relative, rms {:.2e} px, {} iterations",
+            r.rms_px, r.iterations
+        );
+        assert!(worst < 1e-9, "{start}: intrinsics {worst}");
+        assert!(
+            rot_deg < 1e-7 && t_rel < 1e-9,
+            "{start}: {rot_deg}° {t_rel}"
+        );
+        assert!(r.rms_px < 1e-8, "{start}: rms {}", r.rms_px);
+        // The fixed-intrinsics refinement cannot absorb a wrong start.
+        if start == "perturbed" {
+            let fixed = StereoOptions {
+                fix_intrinsics: true,
+                ..StereoOptions::default()
+            };
+            let f = calibrate_stereo(&l0, &r0, &model, &views, &fixed).unwrap();
+            assert!(f.rms_px > 0.1, "fixed intrinsics rms {}", f.rms_px); // 0.56 px measured
+        }
+    }
 }
