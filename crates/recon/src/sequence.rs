@@ -20,7 +20,7 @@
 //!    which no frame-by-frame rule can.
 
 use crate::anatomy::violates;
-use crate::banded::solve_banded;
+use crate::banded::Banded;
 use crate::key_depths::key_depths;
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
@@ -31,7 +31,6 @@ use crate::solve::{
 };
 use crate::{ReconError, Result};
 use glam::DVec3;
-use nalgebra::DMatrix;
 
 /// The joints lifted together, each from a neighbour placed before it
 /// (the book's [`SOLVE_ORDER`], grouped): their roots' combinations are
@@ -230,8 +229,12 @@ pub fn reconstruct_sequence(
     // time (noise flips choices made on single frames). The one whose
     // lifted sequence fits the track as given at lower cost is refined.
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
-    let a = lift(raw, raw, view, model, params)?;
-    let b = lift(&smooth(raw), raw, view, model, params)?;
+    // The two are independent: one core each.
+    let (a, b) = rayon::join(
+        || lift(raw, raw, view, model, params),
+        || lift(&smooth(raw), raw, view, model, params),
+    );
+    let (a, b) = (a?, b?);
     let mut rec = if b.1 < a.1 { b.0 } else { a.0 };
     // 3. Refinement of the whole sequence.
     refine(
@@ -536,11 +539,13 @@ fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]])
     0.5 * c
 }
 
-/// Adds `s·a·bᵀ` for 3-vectors into the 3×3 block (ra, rb) of `m`.
-fn add_outer(m: &mut DMatrix<f64>, ra: usize, rb: usize, a: DVec3, b: DVec3, s: f64) {
-    for i in 0..3 {
-        for jx in 0..3 {
-            m[(ra + i, rb + jx)] += s * a[i] * b[jx];
+/// Adds `s·a·bᵀ` for 3-vectors into the 3×3 block (ra, rb) of the
+/// column-major `m×m` block `h`.
+fn add_outer(h: &mut [f64], m: usize, ra: usize, rb: usize, a: DVec3, b: DVec3, s: f64) {
+    for jx in 0..3 {
+        let col = &mut h[(rb + jx) * m + ra..(rb + jx) * m + ra + 3];
+        for (i, c) in col.iter_mut().enumerate() {
+            *c += s * a[i] * b[jx];
         }
     }
 }
@@ -558,6 +563,7 @@ fn refine(
     let n = pts.len();
     let w = Weights::new(obs, params, sigma_acc, active);
     let m = 48;
+    let mm = m * m;
     let wa2 = w.acc * w.acc;
     // The acceleration part of JᵀJ: scalars per frame pair.
     let mut acc_diag = vec![0.0; n];
@@ -571,15 +577,24 @@ fn refine(
         o1[k] -= 2.0 * wa2;
         o2[k - 1] += wa2;
     }
+    // Buffers shared by every iteration: the frames' blocks of JᵀJ, the
+    // gradient, the step, the trial positions and the band's factor.
+    let mut hess = vec![0.0; n * mm];
+    let mut g = vec![0.0; n * m];
+    let mut step = vec![0.0; n * m];
+    let mut trial = pts.to_vec();
+    let mut band = Banded::new(n, m);
     let mut current = cost(obs, model, &w, pts);
     let mut lambda = 1e-4;
     for _ in 0..params.refine_iterations {
-        let mut diag: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-        let mut g = vec![0.0; n * m];
-        for k in 0..n {
+        hess.fill(0.0);
+        g.fill(0.0);
+        for (k, (h, gk)) in hess
+            .chunks_exact_mut(mm)
+            .zip(g.chunks_exact_mut(m))
+            .enumerate()
+        {
             let p = &pts[k];
-            let mut h = DMatrix::<f64>::zeros(m, m);
-            let gk = &mut g[k * m..(k + 1) * m];
             for jn in 0..16 {
                 let (Some(r), true) = (obs.rays[k][jn], active[jn]) else {
                     continue;
@@ -590,8 +605,8 @@ fn refine(
                 let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
                 let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
                 let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
-                add_outer(&mut h, 3 * jn, 3 * jn, ju, ju, s2);
-                add_outer(&mut h, 3 * jn, 3 * jn, jv, jv, s2);
+                add_outer(h, m, 3 * jn, 3 * jn, ju, ju, s2);
+                add_outer(h, m, 3 * jn, 3 * jn, jv, jv, s2);
                 for i in 0..3 {
                     gk[3 * jn + i] += s2 * (ju[i] * ru + jv[i] * rv);
                 }
@@ -606,10 +621,10 @@ fn refine(
                 if dl < ZERO_BONE_M {
                     for i in 0..3 {
                         let (ia, ib) = (3 * a + i, 3 * b + i);
-                        h[(ia, ia)] += b2;
-                        h[(ib, ib)] += b2;
-                        h[(ia, ib)] -= b2;
-                        h[(ib, ia)] -= b2;
+                        h[ia * m + ia] += b2;
+                        h[ib * m + ib] += b2;
+                        h[ib * m + ia] -= b2;
+                        h[ia * m + ib] -= b2;
                         gk[ia] += b2 * v[i];
                         gk[ib] -= b2 * v[i];
                     }
@@ -618,10 +633,10 @@ fn refine(
                 let len = v.length().max(1e-12);
                 let u = v / len;
                 let res = len - dl;
-                add_outer(&mut h, 3 * a, 3 * a, u, u, b2);
-                add_outer(&mut h, 3 * b, 3 * b, u, u, b2);
-                add_outer(&mut h, 3 * a, 3 * b, u, u, -b2);
-                add_outer(&mut h, 3 * b, 3 * a, u, u, -b2);
+                add_outer(h, m, 3 * a, 3 * a, u, u, b2);
+                add_outer(h, m, 3 * b, 3 * b, u, u, b2);
+                add_outer(h, m, 3 * a, 3 * b, u, u, -b2);
+                add_outer(h, m, 3 * b, 3 * a, u, u, -b2);
                 for i in 0..3 {
                     gk[3 * a + i] += b2 * u[i] * res;
                     gk[3 * b + i] -= b2 * u[i] * res;
@@ -651,44 +666,39 @@ fn refine(
                 // by all coordinates) plus a unit diagonal, and no gradient:
                 // their step solves a definite system with zero right-hand
                 // side, so it is zero.
-                h[(i, i)] += acc_diag[k] + if active[i / 3] { 0.0 } else { 1.0 };
+                h[i * m + i] += acc_diag[k] + if active[i / 3] { 0.0 } else { 1.0 };
             }
-            diag.push(h);
         }
         let mut accepted = false;
         for _ in 0..6 {
-            let damped: Vec<DMatrix<f64>> = diag
-                .iter()
-                .map(|h| {
-                    let mut d = h.clone();
-                    for i in 0..m {
-                        d[(i, i)] += lambda * h[(i, i)].max(1e-9);
-                    }
-                    d
-                })
-                .collect();
-            let mut step: Vec<f64> = g.iter().map(|v| -v).collect();
-            if solve_banded(&damped, &o1, &o2, &mut step).is_none() {
+            let damped = band.factor(&o1, &o2, |k, out| {
+                let h = &hess[k * mm..(k + 1) * mm];
+                out.copy_from_slice(h);
+                for i in 0..m {
+                    out[i * m + i] += lambda * h[i * m + i].max(1e-9);
+                }
+            });
+            if damped.is_none() {
                 lambda *= 10.0;
                 continue;
             }
+            for (s, gi) in step.iter_mut().zip(&g) {
+                *s = -gi;
+            }
+            band.solve(&mut step);
             // The couplings in time are shared by all coordinates; a held
             // joint's step is zeroed here.
-            for (i, v) in step.iter_mut().enumerate() {
-                if !active[(i % m) / 3] {
-                    *v = 0.0;
+            for (t, p) in trial.iter_mut().zip(pts.iter()) {
+                *t = *p;
+            }
+            for (k, t) in trial.iter_mut().enumerate() {
+                for (jn, x) in t.iter_mut().enumerate() {
+                    if active[jn] {
+                        let o = k * m + 3 * jn;
+                        *x += DVec3::new(step[o], step[o + 1], step[o + 2]);
+                    }
                 }
             }
-            let trial: Vec<[DVec3; 16]> = pts
-                .iter()
-                .enumerate()
-                .map(|(k, p)| {
-                    std::array::from_fn(|jn| {
-                        let o = k * m + 3 * jn;
-                        p[jn] + DVec3::new(step[o], step[o + 1], step[o + 2])
-                    })
-                })
-                .collect();
             let c = cost(obs, model, &w, &trial);
             if c < current {
                 pts.copy_from_slice(&trial);
