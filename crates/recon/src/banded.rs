@@ -28,9 +28,9 @@ pub struct Banded {
     g: Vec<f64>,
     /// `Mₜ = Lₜ,ₜ₋₁` of the unit lower factor (frame 0's is unused).
     l1: Vec<f64>,
-    /// Scratch: the Schur complement, then its Cholesky factor.
+    /// Scratch: the Schur complement.
     s: Vec<f64>,
-    /// Scratch: the inverse of that factor.
+    /// Scratch of [`spd_inverse`].
     x: Vec<f64>,
     /// Scratch: a transpose (nalgebra's small-matrix gemm mishandles
     /// strided transposed views, so transposes are copied; m² against m³).
@@ -95,35 +95,71 @@ fn lower_inverse(l: &[f64], x: &mut [f64], m: usize) {
     }
 }
 
-/// `g = xᵀ·x` for the lower-triangular column-major `x`, with `xt` its
-/// transpose: with `x` split in halves `[[X₁₁, 0], [X₂₁, X₂₂]]`, the zero
-/// block costs nothing, so four half-size gemms do the work of one full
-/// one at half its price.
-fn gram_lower(x: &[f64], xt: &[f64], g: &mut [f64], m: usize) {
-    let h = m / 2;
-    let (xv, xtv) = (view(x, m), view(xt, m));
-    let mut gv = view_mut(g, m);
-    let (x11, x21, x22) = (
-        xv.view((0, 0), (h, h)),
-        xv.view((h, 0), (m - h, h)),
-        xv.view((h, h), (m - h, m - h)),
-    );
-    let (x11t, x21t, x22t) = (
-        xtv.view((0, 0), (h, h)),
-        xtv.view((0, h), (h, m - h)),
-        xtv.view((h, h), (m - h, m - h)),
-    );
-    let mut g11 = gv.view_mut((0, 0), (h, h));
-    g11.gemm(1.0, &x11t, &x11, 0.0);
-    g11.gemm(1.0, &x21t, &x21, 1.0);
-    gv.view_mut((h, 0), (m - h, h)).gemm(1.0, &x22t, &x21, 0.0);
-    gv.view_mut((h, h), (m - h, m - h))
-        .gemm(1.0, &x22t, &x22, 0.0);
-    for jc in h..m {
-        for i in 0..h {
-            gv[(i, jc)] = gv[(jc, i)];
-        }
+/// Below this size [`spd_inverse`] works element by element.
+const LEAF: usize = 12;
+
+/// Scratch that [`spd_inverse`] needs for an `n×n` block.
+fn scratch_len(n: usize) -> usize {
+    if n <= LEAF {
+        2 * n * n
+    } else {
+        let h = n / 2;
+        (n - h) * h + scratch_len(h).max(scratch_len(n - h))
     }
+}
+
+/// Replaces the symmetric positive definite `s` (only its lower triangle
+/// is read) by its inverse, in full; `false` unless positive definite.
+///
+/// By halves, `s = [[A, Bᵀ], [B, C]]`: with `W = B·A⁻¹` and the Schur
+/// complement `Sc = C − W·Bᵀ`, `s⁻¹ = [[A⁻¹ + Wᵀ·Sc⁻¹·W, ·], [−Sc⁻¹·W,
+/// Sc⁻¹]]`, recursively. Nearly all the work is then gemm (matrixmultiply's
+/// FMA kernels), where a plain Cholesky-and-invert runs at SSE2 speed.
+fn spd_inverse(s: &mut DMatrixViewMut<'_, f64>, scratch: &mut [f64]) -> bool {
+    let n = s.nrows();
+    if n <= LEAF {
+        let (l, rest) = scratch.split_at_mut(n * n);
+        let x = &mut rest[..n * n];
+        for jc in 0..n {
+            for i in jc..n {
+                l[jc * n + i] = s[(i, jc)];
+            }
+        }
+        if !cholesky(l, n) {
+            return false;
+        }
+        lower_inverse(l, x, n);
+        // s⁻¹ = L⁻ᵀ·L⁻¹; column jc of L⁻¹ is zero above jc.
+        for jc in 0..n {
+            for i in jc..n {
+                let v: f64 = (i..n).map(|k| x[i * n + k] * x[jc * n + k]).sum();
+                s[(i, jc)] = v;
+                s[(jc, i)] = v;
+            }
+        }
+        return true;
+    }
+    let h = n / 2;
+    let r = n - h;
+    let (w, deeper) = scratch.split_at_mut(r * h);
+    let mut w = DMatrixViewMut::from_slice(w, r, h);
+    let (mut left, mut right) = s.columns_range_pair_mut(0..h, h..);
+    let (mut a, mut b) = left.rows_range_pair_mut(0..h, h..);
+    let (mut up, mut c) = right.rows_range_pair_mut(0..h, h..);
+    if !spd_inverse(&mut a, deeper) {
+        return false;
+    }
+    w.gemm(1.0, &b, &a, 0.0);
+    b.transpose_to(&mut up);
+    c.gemm(-1.0, &w, &up, 1.0);
+    if !spd_inverse(&mut c, deeper) {
+        return false;
+    }
+    b.gemm(-1.0, &c, &w, 0.0);
+    w.transpose_to(&mut up);
+    a.gemm(-1.0, &up, &b, 1.0);
+    b.transpose_to(&mut up);
+    true
 }
 
 impl Banded {
@@ -137,7 +173,7 @@ impl Banded {
             g: vec![0.0; n * m * m],
             l1: vec![0.0; n * m * m],
             s: vec![0.0; m * m],
-            x: vec![0.0; m * m],
+            x: vec![0.0; scratch_len(m)],
             xt: vec![0.0; m * m],
         }
     }
@@ -149,7 +185,7 @@ impl Banded {
         &mut self,
         o1: &[f64],
         o2: &[f64],
-        mut block: impl FnMut(usize, &mut [f64]),
+        block: impl Fn(usize, &mut [f64]),
     ) -> Option<()> {
         let (n, m) = (self.n, self.m);
         let mm = m * m;
@@ -184,14 +220,31 @@ impl Banded {
                     *d -= c1 * v;
                 }
             }
-            if !cholesky(&mut self.s, m) {
+            let gt = &mut self.g[t * mm..(t + 1) * mm];
+            gt.copy_from_slice(&self.s);
+            if !spd_inverse(&mut view_mut(gt, m), &mut self.x) {
                 return None;
             }
-            lower_inverse(&self.s, &mut self.x, m);
-            view(&self.x, m).transpose_to(&mut view_mut(&mut self.xt, m));
-            gram_lower(&self.x, &self.xt, &mut self.g[t * mm..(t + 1) * mm], m);
         }
         Some(())
+    }
+
+    /// The last two frames' block of `A⁻¹` (`n ≥ 2`), from the factor:
+    /// `(A⁻¹)ₙ₋₁,ₙ₋₁ = Gₙ₋₁`, `(A⁻¹)ₙ₋₂,ₙ₋₁ = −Mₙ₋₁ᵀ·Gₙ₋₁` and
+    /// `(A⁻¹)ₙ₋₂,ₙ₋₂ = Gₙ₋₂ + Mₙ₋₁ᵀ·Gₙ₋₁·Mₙ₋₁` (the trailing block of `L⁻¹`
+    /// is `[[I, 0], [−Mₙ₋₁, I]]`). Returned as `(p00, p01, p11)`.
+    fn tail_inverse(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        let g1 = &self.g[(n - 1) * mm..n * mm];
+        let ml = &self.l1[(n - 1) * mm..n * mm];
+        let mut mlt = vec![0.0; mm];
+        view(ml, m).transpose_to(&mut view_mut(&mut mlt, m));
+        let mut p01 = vec![0.0; mm];
+        view_mut(&mut p01, m).gemm(-1.0, &view(&mlt, m), &view(g1, m), 0.0);
+        let mut p00 = self.g[(n - 2) * mm..(n - 1) * mm].to_vec();
+        view_mut(&mut p00, m).gemm(-1.0, &view(&p01, m), &view(ml, m), 1.0);
+        (p00, p01, g1.to_vec())
     }
 
     /// Solves `A·x = b` with the last factorisation; `b` holds the
@@ -238,6 +291,179 @@ impl Banded {
     }
 }
 
+/// Below this many frames [`BandSolver`] factors in one sweep.
+const TWO_SIDED_MIN: usize = 16;
+
+/// `A·x = b` for the band of [`Banded`], factored from both ends at once
+/// on two threads (a twisted factorisation): frames `[0, p)` by one sweep
+/// forward, `[p+2, n)` by one backward, and the two frames `p, p+1` that
+/// join them by the Schur complement `Z` that both halves leave on them.
+/// The same flops as one sweep, plus one `2m×2m` inverse.
+pub struct BandSolver {
+    n: usize,
+    m: usize,
+    p: usize,
+    o1: Vec<f64>,
+    o2: Vec<f64>,
+    top: Banded,
+    bot: Banded,
+    /// `Z⁻¹`, `2m×2m` column-major, frame `p` first.
+    zinv: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl BandSolver {
+    /// Buffers for `n` frames of `m` unknowns.
+    pub fn new(n: usize, m: usize) -> BandSolver {
+        let (p, nt, nb) = if n >= TWO_SIDED_MIN {
+            let p = n / 2 - 1;
+            (p, p, n - p - 2)
+        } else {
+            (0, n, 0)
+        };
+        BandSolver {
+            n,
+            m,
+            p,
+            o1: Vec::new(),
+            o2: Vec::new(),
+            top: Banded::new(nt, m),
+            bot: Banded::new(nb, m),
+            zinv: vec![0.0; 4 * m * m],
+            scratch: vec![0.0; scratch_len(2 * m)],
+        }
+    }
+
+    fn two_sided(&self) -> bool {
+        self.bot.n > 0
+    }
+
+    /// Factors `A`; `block(t, out)` writes `Aₜₜ` into `out` (at least its
+    /// lower triangle), from either thread. `o1` has `n−1` entries, `o2`
+    /// `n−2`. `None` when `A` is not positive definite.
+    pub fn factor(
+        &mut self,
+        o1: &[f64],
+        o2: &[f64],
+        block: impl Fn(usize, &mut [f64]) + Sync,
+    ) -> Option<()> {
+        if !self.two_sided() {
+            return self.top.factor(o1, o2, block);
+        }
+        let (n, m, p) = (self.n, self.m, self.p);
+        let nb = self.bot.n;
+        self.o1.clear();
+        self.o1.extend_from_slice(&o1[..n - 1]);
+        self.o2.clear();
+        self.o2.extend_from_slice(&o2[..n - 2]);
+        // The bottom half, reversed: its frame t is frame n−1−t.
+        let o1b: Vec<f64> = (0..nb - 1).map(|t| o1[n - 2 - t]).collect();
+        let o2b: Vec<f64> = (0..nb - 2).map(|t| o2[n - 3 - t]).collect();
+        let (top, bot) = (&mut self.top, &mut self.bot);
+        let block = &block;
+        let (a, b) = rayon::join(
+            || top.factor(o1, o2, block),
+            || bot.factor(&o1b, &o2b, |t, out| block(n - 1 - t, out)),
+        );
+        a?;
+        b?;
+        // Z = A restricted to frames p, q = p+1, less what the halves'
+        // eliminations leave on them: with U the halves' inverses on
+        // their last two frames and E the couplings into p, q,
+        // Z = A_MM − E·U·Eᵀ, per half.
+        let mm = m * m;
+        let m2 = 2 * m;
+        let (t00, t01, t11) = self.top.tail_inverse();
+        let (b00, b01, b11) = self.bot.tail_inverse();
+        let (ta, tb, tc) = (o2[p - 2], o1[p - 1], o2[p - 1]);
+        let (ba, bb, bc) = (o2[p + 1], o1[p + 1], o2[p]);
+        let z = &mut self.zinv;
+        let mut dpp = vec![0.0; mm];
+        let mut dqq = vec![0.0; mm];
+        block(p, &mut dpp);
+        block(p + 1, &mut dqq);
+        for jc in 0..m {
+            for i in jc..m {
+                let (ij, ji) = (jc * m + i, i * m + jc);
+                let kpp = ta * ta * t00[ij] + ta * tb * (t01[ij] + t01[ji]) + tb * tb * t11[ij];
+                let kqq = ba * ba * b00[ij] + ba * bb * (b01[ij] + b01[ji]) + bb * bb * b11[ij];
+                z[jc * m2 + i] = dpp[ij] - kpp - bc * bc * b11[ij];
+                z[(m + jc) * m2 + m + i] = dqq[ij] - kqq - tc * tc * t11[ij];
+            }
+            // Z_qp = o1·I − (top K_pq)ᵀ − bottom K_qp, with
+            // K_pq = tc·(ta·U01 + tb·U11) and K_qp = bc·(ba·U'01 + bb·U'11).
+            for i in 0..m {
+                let (ij, ji) = (jc * m + i, i * m + jc);
+                let kt = tc * (ta * t01[ji] + tb * t11[ji]);
+                let kb = bc * (ba * b01[ij] + bb * b11[ij]);
+                let eye = if i == jc { o1[p] } else { 0.0 };
+                z[jc * m2 + m + i] = eye - kt - kb;
+            }
+        }
+        if !spd_inverse(&mut view_mut(z, m2), &mut self.scratch) {
+            return None;
+        }
+        Some(())
+    }
+
+    /// Solves `A·x = b` with the last factorisation; `b` holds the
+    /// right-hand side, frame-major, and receives `x`.
+    pub fn solve(&self, b: &mut [f64]) {
+        if !self.two_sided() {
+            return self.top.solve(b);
+        }
+        let (m, p) = (self.m, self.p);
+        let nb = self.bot.n;
+        let (o1, o2) = (&self.o1, &self.o2);
+        let (ta, tb, tc) = (o2[p - 2], o1[p - 1], o2[p - 1]);
+        let (ba, bb, bc) = (o2[p + 1], o1[p + 1], o2[p]);
+        let (bt, rest) = b.split_at_mut(p * m);
+        let (bm, bbot) = rest.split_at_mut(2 * m);
+        // The bottom half's right-hand side in its own (reversed) order.
+        let mut yb: Vec<f64> = (0..nb)
+            .flat_map(|t| bbot[(nb - 1 - t) * m..(nb - t) * m].iter().copied())
+            .collect();
+        let mut yt = bt.to_vec();
+        rayon::join(|| self.top.solve(&mut yt), || self.bot.solve(&mut yb));
+        // y of frames p−2, p−1 (top) and p+2, p+3 (bottom).
+        let top = |k: usize, i: usize| yt[(p - k) * m + i];
+        let bot = |k: usize, i: usize| yb[(nb - 1 - (k - 2)) * m + i];
+        let mut r = vec![0.0; 2 * m];
+        for i in 0..m {
+            r[i] = bm[i] - ta * top(2, i) - tb * top(1, i) - bc * bot(2, i);
+            r[m + i] = bm[m + i] - tc * top(1, i) - bb * bot(2, i) - ba * bot(3, i);
+        }
+        let mut xm = DVectorViewMut::from_slice(bm, 2 * m);
+        xm.gemv(
+            1.0,
+            &view(&self.zinv, 2 * m),
+            &DVectorView::from_slice(&r, 2 * m),
+            0.0,
+        );
+        // Each half: x = y − A_half⁻¹·(Eᵀ·x_M), Eᵀ·x_M nonzero on the two
+        // frames next to the middle.
+        let (xp, xq) = (&bm[..m], &bm[m..]);
+        let mut et = vec![0.0; p * m];
+        let mut eb = vec![0.0; nb * m];
+        for i in 0..m {
+            et[(p - 2) * m + i] = ta * xp[i];
+            et[(p - 1) * m + i] = tb * xp[i] + tc * xq[i];
+            eb[(nb - 1) * m + i] = bc * xp[i] + bb * xq[i];
+            eb[(nb - 2) * m + i] = ba * xq[i];
+        }
+        rayon::join(|| self.top.solve(&mut et), || self.bot.solve(&mut eb));
+        for (x, (y, e)) in bt.iter_mut().zip(yt.iter().zip(&et)) {
+            *x = y - e;
+        }
+        for t in 0..nb {
+            for i in 0..m {
+                let r = (nb - 1 - t) * m + i;
+                bbot[t * m + i] = yb[r] - eb[r];
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,7 +473,17 @@ mod tests {
     fn matches_a_dense_solve() {
         // m = 4 takes nalgebra's small-matrix loops, m = 9 matrixmultiply's
         // strided kernels (the transposed views).
-        for (n, m) in [(7usize, 4usize), (6, 9), (2, 9), (1, 3), (5, 13)] {
+        for (n, m) in [
+            (7usize, 4usize),
+            (6, 9),
+            (2, 9),
+            (1, 3),
+            (5, 13),
+            (4, 48),
+            (16, 5),
+            (23, 13),
+            (20, 24),
+        ] {
             let mut s = 3u64;
             let mut rnd = || {
                 s = s
@@ -283,8 +519,20 @@ mod tests {
             f.factor(&o1, &o2, |t, out| out.copy_from_slice(diag[t].as_slice()))
                 .unwrap();
             f.solve(&mut x);
+            // And from both ends (two-sided from TWO_SIDED_MIN frames).
+            let mut x2 = rhs.clone();
+            let mut f2 = BandSolver::new(n, m);
+            f2.factor(&o1, &o2, |t, out| out.copy_from_slice(diag[t].as_slice()))
+                .unwrap();
+            f2.solve(&mut x2);
             let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
             for i in 0..n * m {
+                assert!(
+                    (x2[i] - want[i]).abs() < 1e-10,
+                    "two-sided, n {n} m {m}, {i}: {} vs {}",
+                    x2[i],
+                    want[i]
+                );
                 assert!(
                     (x[i] - want[i]).abs() < 1e-10,
                     "n {n} m {m}, {i}: {} vs {}",
@@ -310,5 +558,17 @@ mod tests {
             out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0])
         });
         assert!(ok.is_some());
+        // Two-sided, 20 frames: couplings 0.9 make the Toeplitz band
+        // indefinite (its least eigenvalue is 1 − 1.8·cos(π/21) < 0);
+        // 0.3 and 0.1 keep it above 1 − 0.6 − 0.2.
+        let n = 20;
+        let mut f = BandSolver::new(n, m);
+        let eye = |_: usize, out: &mut [f64]| out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+        assert!(f
+            .factor(&vec![0.9; n - 1], &vec![0.0; n - 2], eye)
+            .is_none());
+        assert!(f
+            .factor(&vec![0.3; n - 1], &vec![0.1; n - 2], eye)
+            .is_some());
     }
 }

@@ -20,7 +20,7 @@
 //!    which no frame-by-frame rule can.
 
 use crate::anatomy::violates;
-use crate::banded::Banded;
+use crate::banded::BandSolver;
 use crate::key_depths::key_depths;
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
@@ -583,7 +583,7 @@ fn refine(
     let mut g = vec![0.0; n * m];
     let mut step = vec![0.0; n * m];
     let mut trial = pts.to_vec();
-    let mut band = Banded::new(n, m);
+    let mut band = BandSolver::new(n, m);
     let mut current = cost(obs, model, &w, pts);
     let mut lambda = 1e-4;
     for _ in 0..params.refine_iterations {
