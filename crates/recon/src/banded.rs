@@ -253,8 +253,11 @@ impl Banded {
         let (n, m) = (self.n, self.m);
         let mm = m * m;
         let g = |t: usize| view(&self.g[t * mm..(t + 1) * mm], m);
-        // Forward, L·y = b: yₜ = bₜ − Mₜ·yₜ₋₁ − o2·Gₜ₋₂·yₜ₋₂.
-        for t in 1..n {
+        // Forward, L·y = b: yₜ = bₜ − Mₜ·yₜ₋₁ − o2·Gₜ₋₂·yₜ₋₂, which stays
+        // zero up to b's first non-zero frame (the two-sided solve's second
+        // pass has only its last two).
+        let first = b.iter().position(|&v| v != 0.0).map_or(n, |i| i / m);
+        for t in first + 1..n {
             let (before, from_t) = b.split_at_mut(t * m);
             let mut yt = DVectorViewMut::from_slice(&mut from_t[..m], m);
             let y1 = DVectorView::from_slice(&before[(t - 1) * m..], m);
@@ -526,19 +529,10 @@ mod tests {
                 .unwrap();
             f2.solve(&mut x2);
             let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
-            for i in 0..n * m {
-                assert!(
-                    (x2[i] - want[i]).abs() < 1e-10,
-                    "two-sided, n {n} m {m}, {i}: {} vs {}",
-                    x2[i],
-                    want[i]
-                );
-                assert!(
-                    (x[i] - want[i]).abs() < 1e-10,
-                    "n {n} m {m}, {i}: {} vs {}",
-                    x[i],
-                    want[i]
-                );
+            for (how, got) in [("one sweep", &x), ("two-sided", &x2)] {
+                for (i, (g, w)) in got.iter().zip(want.iter()).enumerate() {
+                    assert!((g - w).abs() < 1e-10, "{how}, n {n} m {m}, {i}: {g} vs {w}");
+                }
             }
         }
     }

@@ -16,7 +16,8 @@
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
 //!    every rigid distance of the vbhas16 body (`sigma_bone_m`) and
 //!    acceleration (`accel_mps2`). Its normal equations are block banded in
-//!    time ([`crate::banded`]). This averages the 2D noise over frames,
+//!    time and are factored from both ends of the clip at once, one core
+//!    each ([`crate::banded`]). This averages the 2D noise over frames,
 //!    which no frame-by-frame rule can.
 
 use crate::anatomy::violates;
