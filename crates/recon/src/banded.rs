@@ -2,68 +2,471 @@
 //! pentadiagonal in time: a dense `m×m` block per frame (the joints of one
 //! frame coupled by the rigid distances) and, between frames one and two
 //! apart, multiples of the identity (the acceleration terms couple a
-//! coordinate only with itself). Block Cholesky along the band, each block
-//! factored by nalgebra. The rigid stage's equations have the same band
-//! with dense blocks between frames ([`solve_banded_blocks`]); both share
-//! the triangular solves.
+//! coordinate only with itself).
+//!
+//! Block LDLᵀ along the band, kept in the form that needs the fewest dense
+//! products: with `Gₜ = Sₜ⁻¹` (the inverse of frame `t`'s Schur
+//! complement) the factor two frames back is `o2·Gₜ₋₂` for free, the one a
+//! frame back is `Mₜ = (o1·I − o2·Mₜ₋₁ᵀ)·Gₜ₋₁`, and
+//! `Sₜ = Aₜₜ − o2²·Gₜ₋₂ − o1·Mₜ + o2·Mₜ·Mₜ₋₁`: two gemms and one SPD
+//! inverse per frame (about 2.5·m³ multiply–adds, against 4.7·m³ for the
+//! Cholesky-factor form with explicit off-diagonal blocks). The buffers
+//! live in [`Banded`] and are reused by every factorisation of a
+//! refinement, so a Gauss–Newton iteration allocates nothing. The rigid
+//! stage's equations have the same band with dense blocks between frames
+//! ([`solve_banded_blocks`], a plain block Cholesky).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 
-/// `A·x = b` for `A` = block-diagonal `diag` plus `o1[t]·I` between frames
-/// `t` and `t+1` and `o2[t]·I` between `t` and `t+2` (symmetric). `b` holds
-/// the right-hand side, frame-major, and receives `x`. `None` when `A` is
-/// not positive definite.
-pub fn solve_banded(diag: &[DMatrix<f64>], o1: &[f64], o2: &[f64], b: &mut [f64]) -> Option<()> {
-    let n = diag.len();
-    let m = diag.first().map_or(0, |d| d.nrows());
-    if n == 0 || m == 0 {
-        return Some(());
-    }
-    // With L the block Cholesky factor: inv[t] = L_tt⁻¹, and the transposes
-    // t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ, kept transposed so that every
-    // product is a plain or transposed gemm without copies.
-    let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut t1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut t2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let eye = DMatrix::<f64>::identity(m, m);
-    let mut x = DMatrix::<f64>::zeros(m, m);
-    // nalgebra's gemm_tr works by dot products; an explicit transpose and
-    // its gemm (matrixmultiply's kernels) is several times faster here.
-    let mut tr = DMatrix::<f64>::zeros(m, m);
-    for t in 0..n {
-        let mut s = diag[t].clone();
-        // L_{t,t−2}·L_{t−2,t−2}ᵀ = o2·I, so L_{t,t−2}ᵀ = o2·L_{t−2,t−2}⁻¹.
-        let a2 = if t >= 2 {
-            &inv[t - 2] * o2[t - 2]
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        // L_{t,t−1}ᵀ = L_{t−1,t−1}⁻¹·(o1·I − L_{t−1,t−2}·L_{t,t−2}ᵀ).
-        let a1 = if t >= 1 {
-            x.copy_from(&eye);
-            x *= o1[t - 1];
-            if t >= 2 {
-                t1[t - 1].transpose_to(&mut tr);
-                x.gemm(-1.0, &tr, &a2, 1.0);
+/// The factor of `A` = block-diagonal `Aₜₜ` (`m×m`, column-major) plus
+/// `o1[t]·I` between frames `t` and `t+1` and `o2[t]·I` between `t` and
+/// `t+2` (symmetric, positive definite).
+pub struct Banded {
+    n: usize,
+    m: usize,
+    o1: Vec<f64>,
+    o2: Vec<f64>,
+    /// `Gₜ = Sₜ⁻¹`, frame-major.
+    g: Vec<f64>,
+    /// `Mₜ = Lₜ,ₜ₋₁` of the unit lower factor (frame 0's is unused).
+    l1: Vec<f64>,
+    /// Scratch: the Schur complement.
+    s: Vec<f64>,
+    /// Scratch of [`spd_inverse`].
+    x: Vec<f64>,
+    /// Scratch: a transpose (nalgebra's small-matrix gemm mishandles
+    /// strided transposed views, so transposes are copied; m² against m³).
+    xt: Vec<f64>,
+}
+
+/// A column-major `m×m` view of `a`.
+fn view(a: &[f64], m: usize) -> DMatrixView<'_, f64> {
+    DMatrixView::from_slice(a, m, m)
+}
+
+fn view_mut(a: &mut [f64], m: usize) -> DMatrixViewMut<'_, f64> {
+    DMatrixViewMut::from_slice(a, m, m)
+}
+
+/// In-place lower Cholesky factor of the column-major `a` (the upper
+/// triangle is not read); `false` unless positive definite. Column by
+/// column, each update an axpy on contiguous memory.
+fn cholesky(a: &mut [f64], m: usize) -> bool {
+    for jc in 0..m {
+        let (done, rest) = a.split_at_mut(jc * m);
+        let col = &mut rest[..m];
+        for k in 0..jc {
+            let lk = &done[k * m..(k + 1) * m];
+            let f = lk[jc];
+            if f != 0.0 {
+                for (c, l) in col[jc..].iter_mut().zip(&lk[jc..]) {
+                    *c -= f * l;
+                }
             }
-            &inv[t - 1] * &x
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        if t >= 2 {
-            a2.transpose_to(&mut tr);
-            s.gemm(-1.0, &tr, &a2, 1.0);
         }
-        if t >= 1 {
-            a1.transpose_to(&mut tr);
-            s.gemm(-1.0, &tr, &a1, 1.0);
+        let d = col[jc];
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
         }
-        inv.push(cholesky_inverse(s, &eye)?);
-        t1.push(a1);
-        t2.push(a2);
+        let d = d.sqrt();
+        col[jc] = d;
+        for c in &mut col[jc + 1..] {
+            *c /= d;
+        }
     }
-    substitute(&inv, &t1, &t2, b);
-    Some(())
+    true
+}
+
+/// `x = l⁻¹` for the lower-triangular column-major `l` (its upper part is
+/// ignored); `x`'s upper part is zeroed.
+fn lower_inverse(l: &[f64], x: &mut [f64], m: usize) {
+    x.fill(0.0);
+    for jc in 0..m {
+        let col = &mut x[jc * m..(jc + 1) * m];
+        col[jc] = 1.0;
+        for k in jc..m {
+            let lk = &l[k * m..(k + 1) * m];
+            let v = col[k] / lk[k];
+            col[k] = v;
+            if v != 0.0 {
+                for (c, l) in col[k + 1..].iter_mut().zip(&lk[k + 1..]) {
+                    *c -= v * l;
+                }
+            }
+        }
+    }
+}
+
+/// Below this size [`spd_inverse`] works element by element.
+const LEAF: usize = 12;
+
+/// Scratch that [`spd_inverse`] needs for an `n×n` block.
+fn scratch_len(n: usize) -> usize {
+    if n <= LEAF {
+        2 * n * n
+    } else {
+        let h = n / 2;
+        (n - h) * h + scratch_len(h).max(scratch_len(n - h))
+    }
+}
+
+/// Replaces the symmetric positive definite `s` (only its lower triangle
+/// is read) by its inverse, in full; `false` unless positive definite.
+///
+/// By halves, `s = [[A, Bᵀ], [B, C]]`: with `W = B·A⁻¹` and the Schur
+/// complement `Sc = C − W·Bᵀ`, `s⁻¹ = [[A⁻¹ + Wᵀ·Sc⁻¹·W, ·], [−Sc⁻¹·W,
+/// Sc⁻¹]]`, recursively. Nearly all the work is then gemm (matrixmultiply's
+/// FMA kernels), where a plain Cholesky-and-invert runs at SSE2 speed.
+fn spd_inverse(s: &mut DMatrixViewMut<'_, f64>, scratch: &mut [f64]) -> bool {
+    let n = s.nrows();
+    if n <= LEAF {
+        let (l, rest) = scratch.split_at_mut(n * n);
+        let x = &mut rest[..n * n];
+        for jc in 0..n {
+            for i in jc..n {
+                l[jc * n + i] = s[(i, jc)];
+            }
+        }
+        if !cholesky(l, n) {
+            return false;
+        }
+        lower_inverse(l, x, n);
+        // s⁻¹ = L⁻ᵀ·L⁻¹; column jc of L⁻¹ is zero above jc.
+        for jc in 0..n {
+            for i in jc..n {
+                let v: f64 = (i..n).map(|k| x[i * n + k] * x[jc * n + k]).sum();
+                s[(i, jc)] = v;
+                s[(jc, i)] = v;
+            }
+        }
+        return true;
+    }
+    let h = n / 2;
+    let r = n - h;
+    let (w, deeper) = scratch.split_at_mut(r * h);
+    let mut w = DMatrixViewMut::from_slice(w, r, h);
+    let (mut left, mut right) = s.columns_range_pair_mut(0..h, h..);
+    let (mut a, mut b) = left.rows_range_pair_mut(0..h, h..);
+    let (mut up, mut c) = right.rows_range_pair_mut(0..h, h..);
+    if !spd_inverse(&mut a, deeper) {
+        return false;
+    }
+    w.gemm(1.0, &b, &a, 0.0);
+    b.transpose_to(&mut up);
+    c.gemm(-1.0, &w, &up, 1.0);
+    if !spd_inverse(&mut c, deeper) {
+        return false;
+    }
+    b.gemm(-1.0, &c, &w, 0.0);
+    w.transpose_to(&mut up);
+    a.gemm(-1.0, &up, &b, 1.0);
+    b.transpose_to(&mut up);
+    true
+}
+
+impl Banded {
+    /// Buffers for `n` frames of `m` unknowns.
+    pub fn new(n: usize, m: usize) -> Banded {
+        Banded {
+            n,
+            m,
+            o1: Vec::new(),
+            o2: Vec::new(),
+            g: vec![0.0; n * m * m],
+            l1: vec![0.0; n * m * m],
+            s: vec![0.0; m * m],
+            x: vec![0.0; scratch_len(m)],
+            xt: vec![0.0; m * m],
+        }
+    }
+
+    /// Factors `A`; `block(t, out)` writes `Aₜₜ` into `out` (at least its
+    /// lower triangle). `o1` has `n−1` entries, `o2` `n−2`. `None` when
+    /// `A` is not positive definite.
+    pub fn factor(
+        &mut self,
+        o1: &[f64],
+        o2: &[f64],
+        block: impl Fn(usize, &mut [f64]),
+    ) -> Option<()> {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        self.o1.clear();
+        self.o1.extend_from_slice(&o1[..n.saturating_sub(1)]);
+        self.o2.clear();
+        self.o2.extend_from_slice(&o2[..n.saturating_sub(2)]);
+        for t in 0..n {
+            block(t, &mut self.s);
+            if t >= 1 {
+                let c1 = self.o1[t - 1];
+                let (before, from_t) = self.l1.split_at_mut(t * mm);
+                let mt = &mut from_t[..mm];
+                let g1 = &self.g[(t - 1) * mm..t * mm];
+                // Mₜ = o1·Gₜ₋₁ − o2·Mₜ₋₁ᵀ·Gₜ₋₁.
+                for (d, s) in mt.iter_mut().zip(g1) {
+                    *d = c1 * s;
+                }
+                if t >= 2 {
+                    let c2 = self.o2[t - 2];
+                    let m1 = &before[(t - 1) * mm..];
+                    view(m1, m).transpose_to(&mut view_mut(&mut self.xt, m));
+                    view_mut(mt, m).gemm(-c2, &view(&self.xt, m), &view(g1, m), 1.0);
+                    // Sₜ += o2·Mₜ·Mₜ₋₁ − o2²·Gₜ₋₂.
+                    view_mut(&mut self.s, m).gemm(c2, &view(mt, m), &view(m1, m), 1.0);
+                    let g2 = &self.g[(t - 2) * mm..(t - 1) * mm];
+                    for (d, g) in self.s.iter_mut().zip(g2) {
+                        *d -= c2 * c2 * g;
+                    }
+                }
+                for (d, v) in self.s.iter_mut().zip(mt.iter()) {
+                    *d -= c1 * v;
+                }
+            }
+            let gt = &mut self.g[t * mm..(t + 1) * mm];
+            gt.copy_from_slice(&self.s);
+            if !spd_inverse(&mut view_mut(gt, m), &mut self.x) {
+                return None;
+            }
+        }
+        Some(())
+    }
+
+    /// The last two frames' block of `A⁻¹` (`n ≥ 2`), from the factor:
+    /// `(A⁻¹)ₙ₋₁,ₙ₋₁ = Gₙ₋₁`, `(A⁻¹)ₙ₋₂,ₙ₋₁ = −Mₙ₋₁ᵀ·Gₙ₋₁` and
+    /// `(A⁻¹)ₙ₋₂,ₙ₋₂ = Gₙ₋₂ + Mₙ₋₁ᵀ·Gₙ₋₁·Mₙ₋₁` (the trailing block of `L⁻¹`
+    /// is `[[I, 0], [−Mₙ₋₁, I]]`). Returned as `(p00, p01, p11)`.
+    fn tail_inverse(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        let g1 = &self.g[(n - 1) * mm..n * mm];
+        let ml = &self.l1[(n - 1) * mm..n * mm];
+        let mut mlt = vec![0.0; mm];
+        view(ml, m).transpose_to(&mut view_mut(&mut mlt, m));
+        let mut p01 = vec![0.0; mm];
+        view_mut(&mut p01, m).gemm(-1.0, &view(&mlt, m), &view(g1, m), 0.0);
+        let mut p00 = self.g[(n - 2) * mm..(n - 1) * mm].to_vec();
+        view_mut(&mut p00, m).gemm(-1.0, &view(&p01, m), &view(ml, m), 1.0);
+        (p00, p01, g1.to_vec())
+    }
+
+    /// Solves `A·x = b` with the last factorisation; `b` holds the
+    /// right-hand side, frame-major, and receives `x`.
+    pub fn solve(&self, b: &mut [f64]) {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        let g = |t: usize| view(&self.g[t * mm..(t + 1) * mm], m);
+        // Forward, L·y = b: yₜ = bₜ − Mₜ·yₜ₋₁ − o2·Gₜ₋₂·yₜ₋₂, which stays
+        // zero up to b's first non-zero frame (the two-sided solve's second
+        // pass has only its last two).
+        let first = b.iter().position(|&v| v != 0.0).map_or(n, |i| i / m);
+        for t in first + 1..n {
+            let (before, from_t) = b.split_at_mut(t * m);
+            let mut yt = DVectorViewMut::from_slice(&mut from_t[..m], m);
+            let y1 = DVectorView::from_slice(&before[(t - 1) * m..], m);
+            yt.gemv(-1.0, &view(&self.l1[t * mm..(t + 1) * mm], m), &y1, 1.0);
+            if t >= 2 {
+                let y2 = DVectorView::from_slice(&before[(t - 2) * m..(t - 1) * m], m);
+                yt.gemv(-self.o2[t - 2], &g(t - 2), &y2, 1.0);
+            }
+        }
+        // Back, D·Lᵀ·x = y: xₜ = Gₜ·(yₜ − o2·xₜ₊₂) − Mₜ₊₁ᵀ·xₜ₊₁.
+        let mut r = vec![0.0; m];
+        for t in (0..n).rev() {
+            let (upto, after) = b.split_at_mut((t + 1) * m);
+            let xt = &mut upto[t * m..];
+            r.copy_from_slice(xt);
+            if t + 2 < n {
+                let c2 = self.o2[t];
+                for (ri, x2) in r.iter_mut().zip(&after[m..2 * m]) {
+                    *ri -= c2 * x2;
+                }
+            }
+            let mut out = DVectorViewMut::from_slice(xt, m);
+            out.gemv(1.0, &g(t), &DVectorView::from_slice(&r, m), 0.0);
+            if t + 1 < n {
+                let x1 = DVectorView::from_slice(&after[..m], m);
+                out.gemv_tr(
+                    -1.0,
+                    &view(&self.l1[(t + 1) * mm..(t + 2) * mm], m),
+                    &x1,
+                    1.0,
+                );
+            }
+        }
+    }
+}
+
+/// Below this many frames [`BandSolver`] factors in one sweep.
+const TWO_SIDED_MIN: usize = 16;
+
+/// `A·x = b` for the band of [`Banded`], factored from both ends at once
+/// on two threads (a twisted factorisation): frames `[0, p)` by one sweep
+/// forward, `[p+2, n)` by one backward, and the two frames `p, p+1` that
+/// join them by the Schur complement `Z` that both halves leave on them.
+/// The same flops as one sweep, plus one `2m×2m` inverse.
+pub struct BandSolver {
+    n: usize,
+    m: usize,
+    p: usize,
+    o1: Vec<f64>,
+    o2: Vec<f64>,
+    top: Banded,
+    bot: Banded,
+    /// `Z⁻¹`, `2m×2m` column-major, frame `p` first.
+    zinv: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl BandSolver {
+    /// Buffers for `n` frames of `m` unknowns.
+    pub fn new(n: usize, m: usize) -> BandSolver {
+        let (p, nt, nb) = if n >= TWO_SIDED_MIN {
+            let p = n / 2 - 1;
+            (p, p, n - p - 2)
+        } else {
+            (0, n, 0)
+        };
+        BandSolver {
+            n,
+            m,
+            p,
+            o1: Vec::new(),
+            o2: Vec::new(),
+            top: Banded::new(nt, m),
+            bot: Banded::new(nb, m),
+            zinv: vec![0.0; 4 * m * m],
+            scratch: vec![0.0; scratch_len(2 * m)],
+        }
+    }
+
+    fn two_sided(&self) -> bool {
+        self.bot.n > 0
+    }
+
+    /// Factors `A`; `block(t, out)` writes `Aₜₜ` into `out` (at least its
+    /// lower triangle), from either thread. `o1` has `n−1` entries, `o2`
+    /// `n−2`. `None` when `A` is not positive definite.
+    pub fn factor(
+        &mut self,
+        o1: &[f64],
+        o2: &[f64],
+        block: impl Fn(usize, &mut [f64]) + Sync,
+    ) -> Option<()> {
+        if !self.two_sided() {
+            return self.top.factor(o1, o2, block);
+        }
+        let (n, m, p) = (self.n, self.m, self.p);
+        let nb = self.bot.n;
+        self.o1.clear();
+        self.o1.extend_from_slice(&o1[..n - 1]);
+        self.o2.clear();
+        self.o2.extend_from_slice(&o2[..n - 2]);
+        // The bottom half, reversed: its frame t is frame n−1−t.
+        let o1b: Vec<f64> = (0..nb - 1).map(|t| o1[n - 2 - t]).collect();
+        let o2b: Vec<f64> = (0..nb - 2).map(|t| o2[n - 3 - t]).collect();
+        let (top, bot) = (&mut self.top, &mut self.bot);
+        let block = &block;
+        let (a, b) = rayon::join(
+            || top.factor(o1, o2, block),
+            || bot.factor(&o1b, &o2b, |t, out| block(n - 1 - t, out)),
+        );
+        a?;
+        b?;
+        // Z = A restricted to frames p, q = p+1, less what the halves'
+        // eliminations leave on them: with U the halves' inverses on
+        // their last two frames and E the couplings into p, q,
+        // Z = A_MM − E·U·Eᵀ, per half.
+        let mm = m * m;
+        let m2 = 2 * m;
+        let (t00, t01, t11) = self.top.tail_inverse();
+        let (b00, b01, b11) = self.bot.tail_inverse();
+        let (ta, tb, tc) = (o2[p - 2], o1[p - 1], o2[p - 1]);
+        let (ba, bb, bc) = (o2[p + 1], o1[p + 1], o2[p]);
+        let z = &mut self.zinv;
+        let mut dpp = vec![0.0; mm];
+        let mut dqq = vec![0.0; mm];
+        block(p, &mut dpp);
+        block(p + 1, &mut dqq);
+        for jc in 0..m {
+            for i in jc..m {
+                let (ij, ji) = (jc * m + i, i * m + jc);
+                let kpp = ta * ta * t00[ij] + ta * tb * (t01[ij] + t01[ji]) + tb * tb * t11[ij];
+                let kqq = ba * ba * b00[ij] + ba * bb * (b01[ij] + b01[ji]) + bb * bb * b11[ij];
+                z[jc * m2 + i] = dpp[ij] - kpp - bc * bc * b11[ij];
+                z[(m + jc) * m2 + m + i] = dqq[ij] - kqq - tc * tc * t11[ij];
+            }
+            // Z_qp = o1·I − (top K_pq)ᵀ − bottom K_qp, with
+            // K_pq = tc·(ta·U01 + tb·U11) and K_qp = bc·(ba·U'01 + bb·U'11).
+            for i in 0..m {
+                let (ij, ji) = (jc * m + i, i * m + jc);
+                let kt = tc * (ta * t01[ji] + tb * t11[ji]);
+                let kb = bc * (ba * b01[ij] + bb * b11[ij]);
+                let eye = if i == jc { o1[p] } else { 0.0 };
+                z[jc * m2 + m + i] = eye - kt - kb;
+            }
+        }
+        if !spd_inverse(&mut view_mut(z, m2), &mut self.scratch) {
+            return None;
+        }
+        Some(())
+    }
+
+    /// Solves `A·x = b` with the last factorisation; `b` holds the
+    /// right-hand side, frame-major, and receives `x`.
+    pub fn solve(&self, b: &mut [f64]) {
+        if !self.two_sided() {
+            return self.top.solve(b);
+        }
+        let (m, p) = (self.m, self.p);
+        let nb = self.bot.n;
+        let (o1, o2) = (&self.o1, &self.o2);
+        let (ta, tb, tc) = (o2[p - 2], o1[p - 1], o2[p - 1]);
+        let (ba, bb, bc) = (o2[p + 1], o1[p + 1], o2[p]);
+        let (bt, rest) = b.split_at_mut(p * m);
+        let (bm, bbot) = rest.split_at_mut(2 * m);
+        // The bottom half's right-hand side in its own (reversed) order.
+        let mut yb: Vec<f64> = (0..nb)
+            .flat_map(|t| bbot[(nb - 1 - t) * m..(nb - t) * m].iter().copied())
+            .collect();
+        let mut yt = bt.to_vec();
+        rayon::join(|| self.top.solve(&mut yt), || self.bot.solve(&mut yb));
+        // y of frames p−2, p−1 (top) and p+2, p+3 (bottom).
+        let top = |k: usize, i: usize| yt[(p - k) * m + i];
+        let bot = |k: usize, i: usize| yb[(nb - 1 - (k - 2)) * m + i];
+        let mut r = vec![0.0; 2 * m];
+        for i in 0..m {
+            r[i] = bm[i] - ta * top(2, i) - tb * top(1, i) - bc * bot(2, i);
+            r[m + i] = bm[m + i] - tc * top(1, i) - bb * bot(2, i) - ba * bot(3, i);
+        }
+        let mut xm = DVectorViewMut::from_slice(bm, 2 * m);
+        xm.gemv(
+            1.0,
+            &view(&self.zinv, 2 * m),
+            &DVectorView::from_slice(&r, 2 * m),
+            0.0,
+        );
+        // Each half: x = y − A_half⁻¹·(Eᵀ·x_M), Eᵀ·x_M nonzero on the two
+        // frames next to the middle.
+        let (xp, xq) = (&bm[..m], &bm[m..]);
+        let mut et = vec![0.0; p * m];
+        let mut eb = vec![0.0; nb * m];
+        for i in 0..m {
+            et[(p - 2) * m + i] = ta * xp[i];
+            et[(p - 1) * m + i] = tb * xp[i] + tc * xq[i];
+            eb[(nb - 1) * m + i] = bc * xp[i] + bb * xq[i];
+            eb[(nb - 2) * m + i] = ba * xq[i];
+        }
+        rayon::join(|| self.top.solve(&mut et), || self.bot.solve(&mut eb));
+        for (x, (y, e)) in bt.iter_mut().zip(yt.iter().zip(&et)) {
+            *x = y - e;
+        }
+        for t in 0..nb {
+            for i in 0..m {
+                let r = (nb - 1 - t) * m + i;
+                bbot[t * m + i] = yb[r] - eb[r];
+            }
+        }
+    }
 }
 
 /// `A·x = b` for a symmetric block-pentadiagonal `A` with dense blocks:
@@ -84,7 +487,7 @@ pub fn solve_banded_blocks(
         return Some(());
     }
     // A = L·Lᵀ with L lower block-banded: inv[t] = L_tt⁻¹ and, transposed
-    // as solve_banded keeps them, t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ.
+    // kept transposed, t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ.
     let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
     let mut t1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
     let mut t2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
@@ -169,52 +572,102 @@ fn substitute(inv: &[DMatrix<f64>], t1: &[DMatrix<f64>], t2: &[DMatrix<f64>], b:
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DMatrix;
 
     #[test]
     fn matches_a_dense_solve() {
-        let (n, m) = (7, 4);
-        let mut s = 3u64;
-        let mut rnd = || {
-            s = s
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
-        let diag: Vec<DMatrix<f64>> = (0..n)
-            .map(|_| {
-                let a = DMatrix::from_fn(m, m, |_, _| rnd());
-                &a * a.transpose() + DMatrix::identity(m, m) * 8.0
-            })
-            .collect();
-        let o1: Vec<f64> = (0..n - 1).map(|_| rnd()).collect();
-        let o2: Vec<f64> = (0..n - 2).map(|_| rnd()).collect();
-        let mut dense = DMatrix::<f64>::zeros(n * m, n * m);
-        for t in 0..n {
-            dense.view_mut((t * m, t * m), (m, m)).copy_from(&diag[t]);
-            for i in 0..m {
-                if t + 1 < n {
-                    dense[(t * m + i, (t + 1) * m + i)] = o1[t];
-                    dense[((t + 1) * m + i, t * m + i)] = o1[t];
+        // m = 4 takes nalgebra's small-matrix loops, m = 9 matrixmultiply's
+        // strided kernels (the transposed views).
+        for (n, m) in [
+            (7usize, 4usize),
+            (6, 9),
+            (2, 9),
+            (1, 3),
+            (5, 13),
+            (4, 48),
+            (16, 5),
+            (23, 13),
+            (20, 24),
+        ] {
+            let mut s = 3u64;
+            let mut rnd = || {
+                s = s
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+            };
+            let diag: Vec<DMatrix<f64>> = (0..n)
+                .map(|_| {
+                    let a = DMatrix::from_fn(m, m, |_, _| rnd());
+                    &a * a.transpose() + DMatrix::identity(m, m) * 8.0
+                })
+                .collect();
+            let o1: Vec<f64> = (0..n.saturating_sub(1)).map(|_| rnd()).collect();
+            let o2: Vec<f64> = (0..n.saturating_sub(2)).map(|_| rnd()).collect();
+            let mut dense = DMatrix::<f64>::zeros(n * m, n * m);
+            for t in 0..n {
+                dense.view_mut((t * m, t * m), (m, m)).copy_from(&diag[t]);
+                for i in 0..m {
+                    if t + 1 < n {
+                        dense[(t * m + i, (t + 1) * m + i)] = o1[t];
+                        dense[((t + 1) * m + i, t * m + i)] = o1[t];
+                    }
+                    if t + 2 < n {
+                        dense[(t * m + i, (t + 2) * m + i)] = o2[t];
+                        dense[((t + 2) * m + i, t * m + i)] = o2[t];
+                    }
                 }
-                if t + 2 < n {
-                    dense[(t * m + i, (t + 2) * m + i)] = o2[t];
-                    dense[((t + 2) * m + i, t * m + i)] = o2[t];
+            }
+            let rhs: Vec<f64> = (0..n * m).map(|_| rnd()).collect();
+            let mut x = rhs.clone();
+            let mut f = Banded::new(n, m);
+            f.factor(&o1, &o2, |t, out| out.copy_from_slice(diag[t].as_slice()))
+                .unwrap();
+            f.solve(&mut x);
+            // And from both ends (two-sided from TWO_SIDED_MIN frames).
+            let mut x2 = rhs.clone();
+            let mut f2 = BandSolver::new(n, m);
+            f2.factor(&o1, &o2, |t, out| out.copy_from_slice(diag[t].as_slice()))
+                .unwrap();
+            f2.solve(&mut x2);
+            let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
+            for (how, got) in [("one sweep", &x), ("two-sided", &x2)] {
+                for (i, (g, w)) in got.iter().zip(want.iter()).enumerate() {
+                    assert!((g - w).abs() < 1e-10, "{how}, n {n} m {m}, {i}: {g} vs {w}");
                 }
             }
         }
-        let rhs: Vec<f64> = (0..n * m).map(|_| rnd()).collect();
-        let mut x = rhs.clone();
-        solve_banded(&diag, &o1, &o2, &mut x).unwrap();
-        let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
-        for i in 0..n * m {
-            assert!(
-                (x[i] - want[i]).abs() < 1e-10,
-                "{i}: {} vs {}",
-                x[i],
-                want[i]
-            );
-        }
     }
+
+    #[test]
+    fn refuses_an_indefinite_matrix() {
+        let (n, m) = (3, 2);
+        let mut f = Banded::new(n, m);
+        // Diagonal blocks I, coupling 0.9·I to the next frame: the middle
+        // Schur complement 1 − 0.81 stays positive, the last 1 − 0.9²/0.19
+        // does not.
+        let ok = f.factor(&[0.9, 0.9], &[0.0], |_, out| {
+            out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0])
+        });
+        assert!(ok.is_none());
+        let ok = f.factor(&[0.3, 0.3], &[0.1], |_, out| {
+            out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0])
+        });
+        assert!(ok.is_some());
+        // Two-sided, 20 frames: couplings 0.9 make the Toeplitz band
+        // indefinite (its least eigenvalue is 1 − 1.8·cos(π/21) < 0);
+        // 0.3 and 0.1 keep it above 1 − 0.6 − 0.2.
+        let n = 20;
+        let mut f = BandSolver::new(n, m);
+        let eye = |_: usize, out: &mut [f64]| out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+        assert!(f
+            .factor(&vec![0.9; n - 1], &vec![0.0; n - 2], eye)
+            .is_none());
+        assert!(f
+            .factor(&vec![0.3; n - 1], &vec![0.1; n - 2], eye)
+            .is_some());
+    }
+
     #[test]
     fn dense_blocks_match_a_dense_solve() {
         let (n, m) = (6, 5);
