@@ -3,7 +3,7 @@
 //! `tools/recon_report.sh` runs it on the four clips, full length.
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
-//! [--distance 4] [--azimuth 0]`.
+//! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N] [--limit W]`.
 
 use glam::DVec3;
 use std::path::PathBuf;
@@ -58,6 +58,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(a) = get("--iterations") {
         params.refine_iterations = a.parse()?;
+    }
+    if let Some(a) = get("--limit") {
+        params.joint_limit_weight = a.parse()?;
     }
     let name = clip
         .file_name()

@@ -24,8 +24,9 @@
 //!   its ray (the two roots meet, and both continuations are smooth). The
 //!   sequence solver picks the roots of the whole clip by dynamic
 //!   programming on a second-order smoothness cost, then refines all
-//!   frames at once (reprojection, rigid distances, acceleration) by
-//!   Gauss–Newton on block-banded normal equations.
+//!   frames at once (reprojection, rigid distances, acceleration and,
+//!   when asked, the knees' and elbows' joint limits) by Gauss–Newton on
+//!   block-banded normal equations.
 //!
 //! # Entry points
 //! - [`observations`]: a `track2d` and a [`View`] → rays per frame.

@@ -14,8 +14,9 @@
 //!    second-order Viterbi pass picks the path.
 //! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
-//!    every rigid distance of the vbhas16 body (`sigma_bone_m`) and
-//!    acceleration (`accel_mps2`). Its normal equations are block banded in
+//!    every rigid distance of the vbhas16 body (`sigma_bone_m`),
+//!    acceleration (`accel_mps2`) and the knees' and elbows' joint limits
+//!    (`joint_limit_weight`). Its normal equations are block banded in
 //!    time and are factored from both ends of the clip at once, one core
 //!    each ([`crate::banded`]). This averages the 2D noise over frames,
 //!    which no frame-by-frame rule can.
@@ -464,6 +465,68 @@ fn lift_groups(
     }
 }
 
+/// The hinges whose limits the refinement keeps `[O]`: (upper joint,
+/// hinge, lower joint, the sign of flexion about the trunk's left–right
+/// axis). The knee bends the shank backward, the elbow the forearm
+/// forward, whatever the hip's or shoulder's flexion.
+const HINGES: [(usize, usize, usize, f64); 4] = [
+    (j::L_HIP, j::L_KNEE, j::L_ANKLE, 1.0),
+    (j::R_HIP, j::R_KNEE, j::R_ANKLE, 1.0),
+    (j::L_SHOULDER, j::L_ELBOW, j::L_WRIST, -1.0),
+    (j::R_SHOULDER, j::R_ELBOW, j::R_WRIST, -1.0),
+];
+
+/// Hyper-extension allowed before the limit pulls: sin 5°.
+const LIMIT_SIN: f64 = 0.087_155_742_747_658_17;
+
+/// A hinge's limit residual `−sin 5° − flexion` (positive past the limit)
+/// with its gradient with respect to the upper, hinge and lower joints,
+/// the trunk's axis held (it comes from other joints; Gauss–Newton takes
+/// it as fixed for a step, the cost uses it exact). `None` within the
+/// limit or for a degenerate limb.
+fn limit_residual(p: &[DVec3; 16], hinge: usize) -> Option<(f64, [DVec3; 3])> {
+    let (a, b, c, flex) = HINGES[hinge];
+    let axis = if hinge < 2 {
+        p[j::L_HIP] - p[j::R_HIP]
+    } else {
+        p[j::L_SHOULDER] - p[j::R_SHOULDER]
+    }
+    .normalize_or_zero();
+    let (du, dv) = (p[b] - p[a], p[c] - p[b]);
+    let (lu, lv) = (du.length(), dv.length());
+    if axis == DVec3::ZERO || lu < ZERO_BONE_M || lv < ZERO_BONE_M {
+        return None;
+    }
+    let (u, v) = (du / lu, dv / lv);
+    // Signed sine of the bend about the axis: s = axis·(u × v).
+    let s = axis.dot(u.cross(v));
+    let excess = -LIMIT_SIN - flex * s;
+    if excess <= 0.0 {
+        return None;
+    }
+    let perp = |w: DVec3, g: DVec3| g - w * w.dot(g);
+    let gu = perp(u, v.cross(axis)) / lu * -flex;
+    let gv = perp(v, axis.cross(u)) / lv * -flex;
+    Some((excess, [-gu, gu - gv, gv]))
+}
+
+/// The hinges of a frame past their limits, when limits are on and the
+/// hinge's joints all move: (joints, residual, gradient).
+fn limits<'a>(
+    p: &'a [DVec3; 16],
+    w: &'a Weights,
+) -> impl Iterator<Item = ([usize; 3], f64, [DVec3; 3])> + 'a {
+    HINGES
+        .iter()
+        .enumerate()
+        .filter(move |&(_, &(a, b, c, _))| {
+            w.limit > 0.0 && w.active[a] && w.active[b] && w.active[c]
+        })
+        .filter_map(move |(hinge, &(a, b, c, _))| {
+            limit_residual(p, hinge).map(|(e, g)| ([a, b, c], e, g))
+        })
+}
+
 /// Residual weights of the refinement.
 struct Weights {
     /// Per frame and joint: `√w·f/σ_px` (0 where lost).
@@ -472,6 +535,7 @@ struct Weights {
     active: [bool; 16],
     bone: f64,
     acc: f64,
+    limit: f64,
 }
 
 impl Weights {
@@ -498,6 +562,7 @@ impl Weights {
             active,
             bone: 1.0 / params.sigma_bone_m,
             acc: if obs.len() >= 3 { 1.0 / sigma_acc } else { 0.0 },
+            limit: params.joint_limit_weight,
         }
     }
 }
@@ -528,6 +593,9 @@ fn cost(obs: &Observations, model: &BodyModel, w: &Weights, pts: &[[DVec3; 16]])
                 } else {
                     (v.length() - dl).powi(2)
                 };
+        }
+        for (_, e, _) in limits(p, w) {
+            c += (w.limit * e).powi(2);
         }
         if k >= 1 && k + 1 < pts.len() {
             for jn in 0..16 {
@@ -643,6 +711,17 @@ fn refine(
                     gk[3 * b + i] -= b2 * u[i] * res;
                 }
             }
+            let l2 = w.limit * w.limit;
+            for (joints, e, grad) in limits(p, &w) {
+                for (ga, &ja) in grad.iter().zip(&joints) {
+                    for (gb, &jb) in grad.iter().zip(&joints) {
+                        add_outer(h, m, 3 * ja, 3 * jb, *ga, *gb, l2);
+                    }
+                    for i in 0..3 {
+                        gk[3 * ja + i] += l2 * e * ga[i];
+                    }
+                }
+            }
             if n >= 3 {
                 for jn in (0..16).filter(|&jn| active[jn]) {
                     // Gradient of ½Σ|Δ²x|²·wa²: Dᵀ(D·x) per coordinate.
@@ -719,4 +798,89 @@ fn refine(
         }
     }
     current
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::observations;
+    use crate::synth::scene;
+    use vbhas_motion::{read_bvh, BvhReadOptions};
+
+    #[test]
+    fn joint_limits_pull_a_hyper_extended_knee_back() {
+        // 131_01 seen from the front: the ankle's two ray–sphere roots
+        // about the knee project to the same pixel at the same bone length,
+        // one the true flexed knee, the other bent forward. A frame where
+        // that other root hyper-extends the left knee by well past 5° is a
+        // configuration the reprojection and bone terms cannot tell from
+        // the truth; only the joint limit can.
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/cmu-misc/131_01.bvh"
+        );
+        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
+            .and_then(|m| m.resample(30.0))
+            .and_then(|m| m.slice(0, 60))
+            .expect("fixture");
+        let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
+        let (r, t) = sc.view.cam_from_world();
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let len = sc.model.bone[j::L_ANKLE];
+        let (k, truth, flipped, excess) = (0..obs.len())
+            .find_map(|k| {
+                let truth = sc.truth[k].map(|x| r * x + t);
+                let roots = ray_sphere(obs.rays[k][j::L_ANKLE]?, truth[j::L_KNEE], len, 1e-3);
+                let other = roots.candidates().into_iter().max_by(|a, b| {
+                    a.distance(truth[j::L_ANKLE])
+                        .total_cmp(&b.distance(truth[j::L_ANKLE]))
+                })?;
+                let mut flipped = truth;
+                flipped[j::L_ANKLE] = other;
+                let (e, _) = limit_residual(&flipped, 0)?;
+                (e > 0.05 && e < 0.2 && limit_residual(&truth, 0).is_none())
+                    .then_some((k, truth, flipped, e))
+            })
+            .expect("a frame whose other root hyper-extends the knee");
+        let one = Observations {
+            first_frame: obs.first_frame + k,
+            rays: vec![obs.rays[k]],
+            pixels: vec![obs.pixels[k]],
+            weight: vec![obs.weight[k]],
+            ..obs.clone()
+        };
+        let refined = |weight: f64| {
+            let params = ReconParams {
+                joint_limit_weight: weight,
+                ..ReconParams::default()
+            };
+            let mut pts = vec![flipped];
+            refine(&one, &sc.model, &params, 0.1, [true; 16], &mut pts);
+            pts[0]
+        };
+        // Without the limit the wrong root is a minimum: nothing moves.
+        let off = refined(0.0);
+        assert!(off[j::L_ANKLE].distance(flipped[j::L_ANKLE]) < 1e-6);
+        // With it the knee is brought within its limit by another
+        // configuration that still projects onto every pixel with every
+        // bone at its length (in one frame the limit cannot say which of
+        // the knee's and ankle's roots are true; continuity does that).
+        let on = refined(100.0);
+        let left = limit_residual(&on, 0).map_or(0.0, |(e, _)| e);
+        let reproj = reprojection_rms_px(&one, &[on]);
+        let bones = [(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)]
+            .map(|(c, p)| (on[c].distance(on[p]) - sc.model.bone[c]).abs());
+        assert!(
+            left < 0.005 && reproj < 0.05 && bones.iter().all(|&d| d < 1e-3),
+            "frame {k}: excess sine {excess:.3} -> {left:.4}, {reproj:.3} px, bones off {bones:?} m"
+        );
+        // And the truth, within its limits, is left where it is.
+        let mut pts = vec![truth];
+        let params = ReconParams {
+            joint_limit_weight: 100.0,
+            ..ReconParams::default()
+        };
+        refine(&one, &sc.model, &params, 0.1, [true; 16], &mut pts);
+        assert!(pts[0][j::L_ANKLE].distance(truth[j::L_ANKLE]) < 1e-6);
+    }
 }

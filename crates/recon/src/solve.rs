@@ -65,6 +65,13 @@ pub struct ReconParams {
     /// Sequence solver: penalty of a root that breaks an anatomy rule, as
     /// an acceleration of this many m/s² in one frame `[O]`: 100.
     pub anatomy_penalty_mps2: f64,
+    /// Sequence solver: weight of the knees' and elbows' joint limits in
+    /// the refinement, per unit of the sine by which a joint bends the
+    /// wrong way past 5° (hyper-extension); 0 disables `[O]`: 0 (off: on
+    /// the CMU clips of `tools/recon_report.sh` a weight of 10–100 leaves
+    /// exact-2D figures within 0.2 mm and moves the 2 px noise ones both
+    /// ways, by up to 18 mm; `crates/recon/README.md`).
+    pub joint_limit_weight: f64,
 }
 
 impl Default for ReconParams {
@@ -81,6 +88,7 @@ impl Default for ReconParams {
             accel_mps2: 100.0,
             refine_iterations: 6,
             anatomy_penalty_mps2: 100.0,
+            joint_limit_weight: 0.0,
         }
     }
 }
