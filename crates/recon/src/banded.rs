@@ -9,10 +9,12 @@
 //! complement) the factor two frames back is `o2·Gₜ₋₂` for free, the one a
 //! frame back is `Mₜ = (o1·I − o2·Mₜ₋₁ᵀ)·Gₜ₋₁`, and
 //! `Sₜ = Aₜₜ − o2²·Gₜ₋₂ − o1·Mₜ + o2·Mₜ·Mₜ₋₁`: two gemms and one SPD
-//! inverse per frame (about 2.5·m³ multiply–adds, against 4.7·m³ for the
-//! Cholesky-factor form with explicit off-diagonal blocks). The buffers
+//! inverse per frame (about 2.7·m³ multiply–adds, nearly all in
+//! matrixmultiply's kernels, against 4.7·m³ for the Cholesky-factor form
+//! with explicit off-diagonal blocks and `L⁻¹`). [`BandSolver`] runs two
+//! such sweeps at once, from either end of the clip. The `n·m²` buffers
 //! live in [`Banded`] and are reused by every factorisation of a
-//! refinement, so a Gauss–Newton iteration allocates nothing.
+//! refinement.
 
 use nalgebra::{DMatrixView, DMatrixViewMut, DVectorView, DVectorViewMut};
 
@@ -32,8 +34,10 @@ pub struct Banded {
     s: Vec<f64>,
     /// Scratch of [`spd_inverse`].
     x: Vec<f64>,
-    /// Scratch: a transpose (nalgebra's small-matrix gemm mishandles
-    /// strided transposed views, so transposes are copied; m² against m³).
+    /// Scratch: a transpose, copied (m² against the gemm's m³) rather than
+    /// viewed with swapped strides: nalgebra 0.35's gemm below 6×6 goes
+    /// through `axcpy`, which walks a strided column by its slice length
+    /// and writes out of bounds.
     xt: Vec<f64>,
 }
 
@@ -95,7 +99,7 @@ fn lower_inverse(l: &[f64], x: &mut [f64], m: usize) {
     }
 }
 
-/// Below this size [`spd_inverse`] works element by element.
+/// Up to this size [`spd_inverse`] works element by element.
 const LEAF: usize = 12;
 
 /// Scratch that [`spd_inverse`] needs for an `n×n` block.
