@@ -8,8 +8,8 @@
 //! `tools/recon_report.sh` runs it on the four clips, full length.
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
-//! [--distance 4] [--azimuth 0] [--accel 100] [--iterations 6]
-//! [--rigid-iterations 6]`.
+//! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N]
+//! [--rigid-iterations N] [--limit W]`.
 
 use glam::DVec3;
 use std::path::PathBuf;
@@ -68,6 +68,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(a) = get("--rigid-iterations") {
         params.rigid_iterations = a.parse()?;
+    }
+    if let Some(a) = get("--limit") {
+        params.joint_limit_weight = a.parse()?;
     }
     let name = clip
         .file_name()

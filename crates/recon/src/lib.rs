@@ -24,10 +24,11 @@
 //!   its ray (the two roots meet, and both continuations are smooth). The
 //!   sequence solver picks the roots of the whole clip by dynamic
 //!   programming on a second-order smoothness cost, then refines all
-//!   frames at once (reprojection, rigid distances, acceleration) by
-//!   Gauss–Newton on block-banded normal equations, and ends with a rigid
-//!   stage that refines the clip as poses of the skeleton (root position,
-//!   joint rotations), so bone lengths are exact and a BVH reproduces the
+//!   frames at once (reprojection, rigid distances, acceleration and,
+//!   when asked, the knees' and elbows' joint limits) by Gauss–Newton on
+//!   block-banded normal equations, and ends with a rigid stage that
+//!   refines the clip as poses of the skeleton (root position, joint
+//!   rotations), so bone lengths are exact and a BVH reproduces the
 //!   positions.
 //!
 //! - §4.3.3, eqs. 4-35 … 4-37: with a rig of two or more calibrated

@@ -71,6 +71,13 @@ pub struct ReconParams {
     pub rigid: bool,
     /// Sequence solver: Gauss–Newton iterations of the rigid stage `[O]`: 6.
     pub rigid_iterations: usize,
+    /// Sequence solver: weight of the knees' and elbows' joint limits in
+    /// the refinement, per unit of the sine by which a joint bends the
+    /// wrong way past 5° (hyper-extension); 0 disables `[O]`: 0 (off: on
+    /// the CMU clips of `tools/recon_report.sh` a weight of 10–100 leaves
+    /// exact-2D figures within 0.2 mm and moves the 2 px noise ones both
+    /// ways, by up to 18 mm; `crates/recon/README.md`).
+    pub joint_limit_weight: f64,
 }
 
 impl Default for ReconParams {
@@ -89,6 +96,7 @@ impl Default for ReconParams {
             anatomy_penalty_mps2: 100.0,
             rigid: true,
             rigid_iterations: 6,
+            joint_limit_weight: 0.0,
         }
     }
 }
