@@ -430,7 +430,7 @@ fn rig_triangulation_and_rectification() {
         "small.png: the image is 64x48 px, but camera 'cam1'",
         &never_dir.join("rectified.rig.json"),
     );
-    assert!(std::fs::read_dir(&never_dir).unwrap().next().is_none());
+    assert!(!never_dir.exists(), "the output folder it created is gone");
     // A rig of three cameras needs --pair.
     let out = vbhas()
         .args(["calib", "rectify", "--rig"])

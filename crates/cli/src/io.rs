@@ -255,17 +255,34 @@ pub fn has_extension(path: &Path, ext: &str) -> bool {
 
 /// Files of one run bound for a folder: written into a staging folder
 /// inside it and renamed into place only by [`StagedDir::commit`], so a run
-/// that fails first leaves nothing (DESIGN §3); the staging folder is
-/// removed either way.
+/// that fails first leaves nothing, not even the folder when it made it
+/// (DESIGN §3); the staging folder is removed either way.
 pub struct StagedDir {
     dir: PathBuf,
     staging: tempfile::TempDir,
     files: Vec<PathBuf>,
+    /// `dir` did not exist before: a run that fails removes it again.
+    created: bool,
+    committed: bool,
+}
+
+impl Drop for StagedDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            // The staging folder first (its own drop then finds it gone),
+            // so that a folder this run created is empty and goes too.
+            let _ = std::fs::remove_dir_all(self.staging.path());
+            if self.created {
+                let _ = std::fs::remove_dir(&self.dir);
+            }
+        }
+    }
 }
 
 impl StagedDir {
     /// Creates `dir` if missing and a staging folder inside it.
     pub fn new(dir: &Path) -> anyhow::Result<StagedDir> {
+        let created = !dir.exists();
         std::fs::create_dir_all(dir)
             .with_context(|| format!("{}: cannot create the output folder", dir.display()))?;
         let staging = tempfile::Builder::new()
@@ -276,6 +293,8 @@ impl StagedDir {
             dir: dir.to_path_buf(),
             staging,
             files: Vec::new(),
+            created,
+            committed: false,
         })
     }
 
@@ -292,7 +311,8 @@ impl StagedDir {
     }
 
     /// Moves every staged file into place.
-    pub fn commit(self) -> anyhow::Result<()> {
+    pub fn commit(mut self) -> anyhow::Result<()> {
+        self.committed = true;
         for rel in &self.files {
             let to = self.dir.join(rel);
             if let Some(parent) = to.parent() {
