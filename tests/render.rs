@@ -545,13 +545,8 @@ fn bad_input_fails_clearly() {
     let out = dir.path().join("out");
     let out_s = out.to_str().unwrap();
     let cam_s = cam.to_str().unwrap();
-    let nothing_written = || {
-        assert!(
-            !out.exists() || std::fs::read_dir(&out).unwrap().next().is_none(),
-            "files left in {}",
-            out.display()
-        );
-    };
+    // Not even the output folder, which the failed run made.
+    let nothing_written = || assert!(!out.exists(), "{} left behind", out.display());
 
     // An unknown camera field.
     let text = std::fs::read_to_string(&cam).unwrap();

@@ -310,6 +310,18 @@ impl StagedDir {
         Ok(())
     }
 
+    /// The staging folder, for files written there by other means (in
+    /// parallel, say); each must then be [`StagedDir::adopt`]ed.
+    pub fn staging_path(&self) -> &Path {
+        self.staging.path()
+    }
+
+    /// Takes `rel`, written under [`StagedDir::staging_path`] by the
+    /// caller, into the files [`StagedDir::commit`] moves.
+    pub fn adopt(&mut self, rel: PathBuf) {
+        self.files.push(rel);
+    }
+
     /// Moves every staged file into place.
     pub fn commit(mut self) -> anyhow::Result<()> {
         self.committed = true;

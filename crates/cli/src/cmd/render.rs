@@ -5,7 +5,7 @@ use super::{parse_fps, usage, FrameRange, MotionInput};
 use crate::io::{camera_folder_name, read_file, write_atomic};
 use crate::msg;
 use anyhow::Context;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use vbhas_motion::camera::{Camera, CameraDocument, NamedCamera, RigDocument};
 use vbhas_motion::JointMap;
@@ -255,12 +255,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     // Everything goes to a staging folder inside DIR first and is renamed
     // into place at the end: a failed run leaves no frames behind.
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("{}: cannot create the output folder", args.out.display()))?;
-    let staging = tempfile::Builder::new()
-        .prefix(".vbhas-render-")
-        .tempdir_in(&args.out)
-        .with_context(|| format!("{}: cannot create a staging folder", args.out.display()))?;
+    let mut staged = crate::io::StagedDir::new(&args.out)?;
+    let staging = staged.staging_path().to_path_buf();
     let sub = |c: usize| -> PathBuf {
         if rig {
             PathBuf::from(&specs[c].name)
@@ -270,7 +266,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     if rig {
         for c in 0..specs.len() {
-            std::fs::create_dir_all(staging.path().join(sub(c)))
+            std::fs::create_dir_all(staging.join(sub(c)))
                 .with_context(|| format!("{}: cannot create a folder", args.out.display()))?;
         }
     }
@@ -295,7 +291,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let rendered = render_sequence(&job, |f| {
         let rel = sub(f.camera).join(format!("{:05}.{}", f.frame, format.extension()));
         let bytes = encode(f.image, format)?;
-        let path = staging.path().join(&rel);
+        let path = staging.join(&rel);
         std::fs::write(&path, bytes)
             .map_err(|e| RenderError::image(args.out.join(&rel), format!("cannot write: {e}")))?;
         if args.contact_sheet.is_some() && (f.frame - start) % every == 0 {
@@ -331,19 +327,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 
     // Truth and cameras, then every file into place.
-    let put = |name: &str, bytes: &[u8]| -> anyhow::Result<PathBuf> {
-        std::fs::write(staging.path().join(name), bytes)
-            .with_context(|| format!("{}: cannot write", args.out.join(name).display()))?;
-        Ok(PathBuf::from(name))
-    };
-    written.push(put(
-        "truth.track2d.json",
+    for rel in written {
+        staged.adopt(rel);
+    }
+    staged.put(
+        Path::new("truth.track2d.json"),
         rendered.track2d.to_json()?.as_bytes(),
-    )?);
-    written.push(put(
-        "truth.points3d.json",
+    )?;
+    staged.put(
+        Path::new("truth.points3d.json"),
         rendered.points3d.to_json()?.as_bytes(),
-    )?);
+    )?;
     if rig {
         let rig_doc = RigDocument {
             cameras: specs
@@ -355,22 +349,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 })
                 .collect(),
         };
-        written.push(put("rig.json", rig_doc.to_json()?.as_bytes())?);
+        staged.put(Path::new("rig.json"), rig_doc.to_json()?.as_bytes())?;
     } else {
-        written.push(put("camera.json", docs[0].to_json()?.as_bytes())?);
+        staged.put(Path::new("camera.json"), docs[0].to_json()?.as_bytes())?;
     }
-    if rig {
-        for c in 0..specs.len() {
-            let dir = args.out.join(sub(c));
-            std::fs::create_dir_all(&dir)
-                .with_context(|| format!("{}: cannot create", dir.display()))?;
-        }
-    }
-    for rel in &written {
-        let to = args.out.join(rel);
-        std::fs::rename(staging.path().join(rel), &to)
-            .with_context(|| format!("{}: cannot write", to.display()))?;
-    }
+    staged.commit()?;
     if let Some(sheet_path) = &args.contact_sheet {
         let mut tiles = thumbs
             .into_inner()
