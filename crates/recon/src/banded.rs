@@ -15,7 +15,8 @@
 //! such sweeps at once, from either end of the clip. The `n·m²` buffers
 //! live in [`Banded`] and are reused by every factorisation of a
 //! refinement. The rigid stage's equations have the same band with dense
-//! blocks between frames ([`solve_banded_blocks`], a plain block Cholesky).
+//! blocks between frames ([`BlockBanded`], the same `Gₜ` form;
+//! [`BlockBandSolver`] from both ends on two threads).
 
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut, DVector, DVectorView, DVectorViewMut};
 
@@ -302,6 +303,24 @@ impl Banded {
 /// Below this many frames [`BandSolver`] factors in one sweep.
 const TWO_SIDED_MIN: usize = 16;
 
+/// Where a two-sided factorisation of `n` frames splits: the first middle
+/// frame `p`, the top half's and the bottom half's frame counts (one sweep,
+/// `(0, n, 0)`, below [`TWO_SIDED_MIN`]).
+fn two_sided_split(n: usize) -> (usize, usize, usize) {
+    if n >= TWO_SIDED_MIN {
+        let p = n / 2 - 1;
+        (p, p, n - p - 2)
+    } else {
+        (0, n, 0)
+    }
+}
+
+/// The frames of `b` (`m` values each) in reverse order: a bottom half's
+/// right-hand side in its own order.
+fn reversed_frames(b: &[f64], m: usize) -> Vec<f64> {
+    b.chunks_exact(m).rev().flatten().copied().collect()
+}
+
 /// `A·x = b` for the band of [`Banded`], factored from both ends at once
 /// on two threads (a twisted factorisation): frames `[0, p)` by one sweep
 /// forward, `[p+2, n)` by one backward, and the two frames `p, p+1` that
@@ -323,12 +342,7 @@ pub struct BandSolver {
 impl BandSolver {
     /// Buffers for `n` frames of `m` unknowns.
     pub fn new(n: usize, m: usize) -> BandSolver {
-        let (p, nt, nb) = if n >= TWO_SIDED_MIN {
-            let p = n / 2 - 1;
-            (p, p, n - p - 2)
-        } else {
-            (0, n, 0)
-        };
+        let (p, nt, nb) = two_sided_split(n);
         BandSolver {
             n,
             m,
@@ -428,9 +442,7 @@ impl BandSolver {
         let (bt, rest) = b.split_at_mut(p * m);
         let (bm, bbot) = rest.split_at_mut(2 * m);
         // The bottom half's right-hand side in its own (reversed) order.
-        let mut yb: Vec<f64> = (0..nb)
-            .flat_map(|t| bbot[(nb - 1 - t) * m..(nb - t) * m].iter().copied())
-            .collect();
+        let mut yb = reversed_frames(bbot, m);
         let mut yt = bt.to_vec();
         rayon::join(|| self.top.solve(&mut yt), || self.bot.solve(&mut yb));
         // y of frames p−2, p−1 (top) and p+2, p+3 (bottom).
@@ -463,112 +475,317 @@ impl BandSolver {
         for (x, (y, e)) in bt.iter_mut().zip(yt.iter().zip(&et)) {
             *x = y - e;
         }
-        for t in 0..nb {
-            for i in 0..m {
-                let r = (nb - 1 - t) * m + i;
-                bbot[t * m + i] = yb[r] - eb[r];
-            }
+        for (y, e) in yb.iter_mut().zip(&eb) {
+            *y -= e;
         }
+        bbot.copy_from_slice(&reversed_frames(&yb, m));
     }
 }
 
-/// `A·x = b` for a symmetric block-pentadiagonal `A` with dense blocks:
-/// `diag[t]` = A_{t,t}, `up1[t]` = A_{t,t+1}, `up2[t]` = A_{t,t+2} (the
-/// rigid stage's normal equations, whose frames couple through forward
-/// kinematics Jacobians rather than through multiples of the identity).
-/// `b` holds the right-hand side, frame-major, and receives `x`. `None`
-/// when `A` is not positive definite.
-pub fn solve_banded_blocks(
-    diag: &[DMatrix<f64>],
-    up1: &[DMatrix<f64>],
-    up2: &[DMatrix<f64>],
-    b: &mut [f64],
-) -> Option<()> {
-    let n = diag.len();
-    let m = diag.first().map_or(0, |d| d.nrows());
-    if n == 0 || m == 0 {
-        return Some(());
+/// The factor of a symmetric positive definite block-pentadiagonal `A`
+/// with dense blocks between frames (the rigid stage's normal equations,
+/// whose frames couple through forward-kinematics Jacobians rather than
+/// through multiples of the identity): `Aₜₜ`, `Uₜ = Aₜ₋₁,ₜ` and
+/// `Vₜ = Aₜ₋₂,ₜ`, all `m×m` column-major.
+///
+/// The same LDLᵀ as [`Banded`], `Gₜ = Sₜ⁻¹`, with the lower factor's
+/// blocks kept transposed: `Qₜ = Lₜ,ₜ₋₂ᵀ = Gₜ₋₂·Vₜ`, `Pₜ = Lₜ,ₜ₋₁ᵀ =
+/// Gₜ₋₁·(Uₜ − Pₜ₋₁ᵀ·Vₜ)` and `Sₜ = Aₜₜ − Vₜᵀ·Qₜ − Pₜᵀ·Kₜ` with `Kₜ = Uₜ −
+/// Pₜ₋₁ᵀ·Vₜ`: five gemms and one [`spd_inverse`] per frame, all in
+/// matrixmultiply's kernels, into buffers reused by every factorisation.
+pub struct BlockBanded {
+    n: usize,
+    m: usize,
+    /// `Gₜ = Sₜ⁻¹`, frame-major.
+    g: Vec<f64>,
+    /// `Pₜ` (frame 0's unused).
+    p: Vec<f64>,
+    /// `Qₜ` (frames 0 and 1 unused).
+    q: Vec<f64>,
+    /// Scratch: the Schur complement, `Kₜ`, a transpose, [`spd_inverse`]'s.
+    s: Vec<f64>,
+    k: Vec<f64>,
+    xt: Vec<f64>,
+    x: Vec<f64>,
+}
+
+impl BlockBanded {
+    /// Buffers for `n` frames of `m` unknowns.
+    pub fn new(n: usize, m: usize) -> BlockBanded {
+        BlockBanded {
+            n,
+            m,
+            g: vec![0.0; n * m * m],
+            p: vec![0.0; n * m * m],
+            q: vec![0.0; n * m * m],
+            s: vec![0.0; m * m],
+            k: vec![0.0; m * m],
+            xt: vec![0.0; m * m],
+            x: vec![0.0; scratch_len(m)],
+        }
     }
-    // A = L·Lᵀ with L lower block-banded: inv[t] = L_tt⁻¹ and, transposed
-    // kept transposed, t1[t] = L_{t,t−1}ᵀ, t2[t] = L_{t,t−2}ᵀ.
-    let mut inv: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut t1: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let mut t2: Vec<DMatrix<f64>> = Vec::with_capacity(n);
-    let eye = DMatrix::<f64>::identity(m, m);
-    for t in 0..n {
-        let mut s = diag[t].clone();
-        // A_{t,t−2} = L_{t,t−2}·L_{t−2,t−2}ᵀ, so L_{t,t−2}ᵀ = L_{t−2,t−2}⁻¹·A_{t−2,t}.
-        let a2 = if t >= 2 {
-            &inv[t - 2] * &up2[t - 2]
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        // A_{t,t−1} = L_{t,t−1}·L_{t−1,t−1}ᵀ + L_{t,t−2}·L_{t−1,t−2}ᵀ.
-        let a1 = if t >= 1 {
-            let mut x = up1[t - 1].clone();
+
+    /// Factors `A`; `diag(t, out)` writes `Aₜₜ` into `out` (at least its
+    /// lower triangle); `up1` holds `Aₜ,ₜ₊₁` for `t < n−1` and `up2`
+    /// `Aₜ,ₜ₊₂` for `t < n−2`, frame-major. `None` when `A` is not
+    /// positive definite.
+    pub fn factor(
+        &mut self,
+        diag: impl Fn(usize, &mut [f64]),
+        up1: &[f64],
+        up2: &[f64],
+    ) -> Option<()> {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        for t in 0..n {
+            diag(t, &mut self.s);
             if t >= 2 {
-                x -= t1[t - 1].transpose() * &a2;
+                let v = &up2[(t - 2) * mm..(t - 1) * mm];
+                let qt = &mut self.q[t * mm..(t + 1) * mm];
+                let g2 = &self.g[(t - 2) * mm..(t - 1) * mm];
+                view_mut(qt, m).gemm(1.0, &view(g2, m), &view(v, m), 0.0);
+                // Transposes copied, not viewed (the note on `Banded::xt`).
+                view(v, m).transpose_to(&mut view_mut(&mut self.xt, m));
+                view_mut(&mut self.s, m).gemm(-1.0, &view(&self.xt, m), &view(qt, m), 1.0);
             }
-            &inv[t - 1] * x
-        } else {
-            DMatrix::zeros(0, 0)
-        };
-        if t >= 2 {
-            s -= a2.transpose() * &a2;
+            if t >= 1 {
+                self.k.copy_from_slice(&up1[(t - 1) * mm..t * mm]);
+                let (before, from_t) = self.p.split_at_mut(t * mm);
+                if t >= 2 {
+                    let p1 = &before[(t - 1) * mm..];
+                    view(p1, m).transpose_to(&mut view_mut(&mut self.xt, m));
+                    let v = &up2[(t - 2) * mm..(t - 1) * mm];
+                    view_mut(&mut self.k, m).gemm(-1.0, &view(&self.xt, m), &view(v, m), 1.0);
+                }
+                let pt = &mut from_t[..mm];
+                let g1 = &self.g[(t - 1) * mm..t * mm];
+                view_mut(pt, m).gemm(1.0, &view(g1, m), &view(&self.k, m), 0.0);
+                view(pt, m).transpose_to(&mut view_mut(&mut self.xt, m));
+                view_mut(&mut self.s, m).gemm(-1.0, &view(&self.xt, m), &view(&self.k, m), 1.0);
+            }
+            let gt = &mut self.g[t * mm..(t + 1) * mm];
+            gt.copy_from_slice(&self.s);
+            if !spd_inverse(&mut view_mut(gt, m), &mut self.x) {
+                return None;
+            }
         }
-        if t >= 1 {
-            s -= a1.transpose() * &a1;
-        }
-        inv.push(cholesky_inverse(s, &eye)?);
-        t1.push(a1);
-        t2.push(a2);
+        Some(())
     }
-    substitute(&inv, &t1, &t2, b);
-    Some(())
+
+    /// Solves `A·x = b` with the last factorisation; `b` holds the
+    /// right-hand side, frame-major, and receives `x`.
+    pub fn solve(&mut self, b: &mut [f64]) {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        let r = &mut self.k[..m];
+        // Forward, L·y = b: yₜ = bₜ − Pₜᵀ·yₜ₋₁ − Qₜᵀ·yₜ₋₂.
+        for t in 1..n {
+            let (before, from_t) = b.split_at_mut(t * m);
+            let mut yt = DVectorViewMut::from_slice(&mut from_t[..m], m);
+            let y1 = DVectorView::from_slice(&before[(t - 1) * m..], m);
+            yt.gemv_tr(-1.0, &view(&self.p[t * mm..(t + 1) * mm], m), &y1, 1.0);
+            if t >= 2 {
+                let y2 = DVectorView::from_slice(&before[(t - 2) * m..(t - 1) * m], m);
+                yt.gemv_tr(-1.0, &view(&self.q[t * mm..(t + 1) * mm], m), &y2, 1.0);
+            }
+        }
+        // Back, D·Lᵀ·x = y: xₜ = Gₜ·yₜ − Pₜ₊₁·xₜ₊₁ − Qₜ₊₂·xₜ₊₂.
+        for t in (0..n).rev() {
+            let (upto, after) = b.split_at_mut((t + 1) * m);
+            let xt = &mut upto[t * m..];
+            r.copy_from_slice(xt);
+            let mut out = DVectorViewMut::from_slice(xt, m);
+            out.gemv(
+                1.0,
+                &view(&self.g[t * mm..(t + 1) * mm], m),
+                &DVectorView::from_slice(r, m),
+                0.0,
+            );
+            if t + 1 < n {
+                let x1 = DVectorView::from_slice(&after[..m], m);
+                out.gemv(
+                    -1.0,
+                    &view(&self.p[(t + 1) * mm..(t + 2) * mm], m),
+                    &x1,
+                    1.0,
+                );
+            }
+            if t + 2 < n {
+                let x2 = DVectorView::from_slice(&after[m..2 * m], m);
+                out.gemv(
+                    -1.0,
+                    &view(&self.q[(t + 2) * mm..(t + 3) * mm], m),
+                    &x2,
+                    1.0,
+                );
+            }
+        }
+    }
 }
 
-/// `L⁻¹` for the Cholesky factor `L` of `s` (`eye`: the identity of its
-/// size); `None` when `s` is not positive definite.
-fn cholesky_inverse(s: DMatrix<f64>, eye: &DMatrix<f64>) -> Option<DMatrix<f64>> {
-    let l = s.cholesky()?.unpack();
-    let mut li = eye.clone();
-    l.solve_lower_triangular_mut(&mut li).then_some(li)
+impl BlockBanded {
+    /// The last two frames' block of `A⁻¹` (`n ≥ 2`), `2m×2m`, frame
+    /// `n−2` first: `Gₙ₋₁`, `−Pₙ₋₁·Gₙ₋₁` and `Gₙ₋₂ + Pₙ₋₁·Gₙ₋₁·Pₙ₋₁ᵀ`
+    /// (the trailing block of `L⁻¹` is `[[I, 0], [−Pₙ₋₁ᵀ, I]]`).
+    fn tail_inverse(&self) -> DMatrix<f64> {
+        let (n, m) = (self.n, self.m);
+        let mm = m * m;
+        let g1 = view(&self.g[(n - 1) * mm..n * mm], m);
+        let pl = view(&self.p[(n - 1) * mm..n * mm], m);
+        let p01 = -(pl * g1);
+        let p00 = view(&self.g[(n - 2) * mm..(n - 1) * mm], m) - &p01 * pl.transpose();
+        let mut u = DMatrix::zeros(2 * m, 2 * m);
+        u.view_mut((0, 0), (m, m)).copy_from(&p00);
+        u.view_mut((0, m), (m, m)).copy_from(&p01);
+        u.view_mut((m, 0), (m, m)).copy_from(&p01.transpose());
+        u.view_mut((m, m), (m, m)).copy_from(&g1);
+        u
+    }
 }
 
-/// The two triangular solves of a block Cholesky `A = L·Lᵀ` along the band:
-/// `inv[t]` = L_tt⁻¹, `t1[t]` = L_{t,t−1}ᵀ, `t2[t]` = L_{t,t−2}ᵀ; `b` holds the
-/// right-hand side, frame-major, and receives `x`.
-fn substitute(inv: &[DMatrix<f64>], t1: &[DMatrix<f64>], t2: &[DMatrix<f64>], b: &mut [f64]) {
-    let n = inv.len();
-    let m = inv.first().map_or(0, |d| d.nrows());
-    // Forward: L·y = b, in place.
-    let mut r = DVector::<f64>::zeros(m);
-    for t in 0..n {
-        r.copy_from_slice(&b[t * m..(t + 1) * m]);
-        if t >= 1 {
-            let prev = DVector::from_column_slice(&b[(t - 1) * m..t * m]);
-            r.gemv_tr(-1.0, &t1[t], &prev, 1.0);
+/// [`BlockBanded`] factored from both ends at once on two threads, as
+/// [`BandSolver`] does for the soft refinement's band: frames `[0, p)`
+/// forward, `[p+2, n)` backward (its couplings transposed), and the two
+/// frames `p, p+1` that join them by the Schur complement `Z = A_MM −
+/// Σ E·U·Eᵀ` over the halves (`U` a half's inverse on its two frames next
+/// to the middle, `E` their couplings into it).
+pub struct BlockBandSolver {
+    n: usize,
+    m: usize,
+    p: usize,
+    top: BlockBanded,
+    bot: BlockBanded,
+    /// The bottom half's couplings, reversed and transposed.
+    up1b: Vec<f64>,
+    up2b: Vec<f64>,
+    /// `E` of each half (`2m×2m`; the top's columns frames `p−2, p−1`,
+    /// the bottom's `p+3, p+2`) and `Z⁻¹`, frame `p` first.
+    et: DMatrix<f64>,
+    eb: DMatrix<f64>,
+    zinv: Vec<f64>,
+    scratch: Vec<f64>,
+}
+
+impl BlockBandSolver {
+    /// Buffers for `n` frames of `m` unknowns.
+    pub fn new(n: usize, m: usize) -> BlockBandSolver {
+        let (p, nt, nb) = two_sided_split(n);
+        BlockBandSolver {
+            n,
+            m,
+            p,
+            top: BlockBanded::new(nt, m),
+            bot: BlockBanded::new(nb, m),
+            up1b: vec![0.0; nb.saturating_sub(1) * m * m],
+            up2b: vec![0.0; nb.saturating_sub(2) * m * m],
+            et: DMatrix::zeros(2 * m, 2 * m),
+            eb: DMatrix::zeros(2 * m, 2 * m),
+            zinv: vec![0.0; 4 * m * m],
+            scratch: vec![0.0; scratch_len(2 * m)],
         }
-        if t >= 2 {
-            let prev = DVector::from_column_slice(&b[(t - 2) * m..(t - 1) * m]);
-            r.gemv_tr(-1.0, &t2[t], &prev, 1.0);
-        }
-        let y = &inv[t] * &r;
-        b[t * m..(t + 1) * m].copy_from_slice(y.as_slice());
     }
-    // Back: Lᵀ·x = y, in place.
-    for t in (0..n).rev() {
-        r.copy_from_slice(&b[t * m..(t + 1) * m]);
-        if t + 1 < n {
-            let next = DVector::from_column_slice(&b[(t + 1) * m..(t + 2) * m]);
-            r.gemv(-1.0, &t1[t + 1], &next, 1.0);
+
+    /// As [`BlockBanded::factor`]; `diag` may be called from either thread.
+    pub fn factor(
+        &mut self,
+        diag: impl Fn(usize, &mut [f64]) + Sync,
+        up1: &[f64],
+        up2: &[f64],
+    ) -> Option<()> {
+        let (n, m, p) = (self.n, self.m, self.p);
+        if self.bot.n == 0 {
+            return self.top.factor(diag, up1, up2);
         }
-        if t + 2 < n {
-            let next = DVector::from_column_slice(&b[(t + 2) * m..(t + 3) * m]);
-            r.gemv(-1.0, &t2[t + 2], &next, 1.0);
+        let mm = m * m;
+        let nb = self.bot.n;
+        let blk = |a: &[f64], t: usize| view(&a[t * mm..(t + 1) * mm], m).into_owned();
+        // The bottom half's frame s is frame n−1−s.
+        for s in 0..nb - 1 {
+            let src = view(&up1[(n - 2 - s) * mm..(n - 1 - s) * mm], m);
+            src.transpose_to(&mut view_mut(&mut self.up1b[s * mm..(s + 1) * mm], m));
         }
-        let xt = inv[t].tr_mul(&r);
-        b[t * m..(t + 1) * m].copy_from_slice(xt.as_slice());
+        for s in 0..nb - 2 {
+            let src = view(&up2[(n - 3 - s) * mm..(n - 2 - s) * mm], m);
+            src.transpose_to(&mut view_mut(&mut self.up2b[s * mm..(s + 1) * mm], m));
+        }
+        let (top, bot) = (&mut self.top, &mut self.bot);
+        let (up1b, up2b) = (&self.up1b, &self.up2b);
+        let diag = &diag;
+        let (a, b) = rayon::join(
+            || top.factor(diag, &up1[..(p - 1) * mm], &up2[..(p - 2) * mm]),
+            || bot.factor(|s, out| diag(n - 1 - s, out), up1b, up2b),
+        );
+        a?;
+        b?;
+        // E: rows frames p, p+1; A_{i,j} for i > j is up(j)ᵀ.
+        self.et.fill(0.0);
+        self.et
+            .view_mut((0, 0), (m, m))
+            .tr_copy_from(&blk(up2, p - 2));
+        self.et
+            .view_mut((0, m), (m, m))
+            .tr_copy_from(&blk(up1, p - 1));
+        self.et
+            .view_mut((m, m), (m, m))
+            .tr_copy_from(&blk(up2, p - 1));
+        self.eb.fill(0.0);
+        self.eb.view_mut((0, m), (m, m)).copy_from(&blk(up2, p));
+        self.eb.view_mut((m, 0), (m, m)).copy_from(&blk(up2, p + 1));
+        self.eb.view_mut((m, m), (m, m)).copy_from(&blk(up1, p + 1));
+        let mut z = DMatrix::zeros(2 * m, 2 * m);
+        let mut d = vec![0.0; mm];
+        for (at, t) in [(0, p), (m, p + 1)] {
+            diag(t, &mut d);
+            z.view_mut((at, at), (m, m)).copy_from(&view(&d, m));
+        }
+        z.view_mut((m, 0), (m, m)).tr_copy_from(&blk(up1, p));
+        let ut = self.top.tail_inverse();
+        let ub = self.bot.tail_inverse();
+        z -= &self.et * ut * self.et.transpose() + &self.eb * ub * self.eb.transpose();
+        self.zinv.copy_from_slice(z.as_slice());
+        if !spd_inverse(&mut view_mut(&mut self.zinv, 2 * m), &mut self.scratch) {
+            return None;
+        }
+        Some(())
+    }
+
+    /// Solves `A·x = b` with the last factorisation; `b` holds the
+    /// right-hand side, frame-major, and receives `x`.
+    pub fn solve(&mut self, b: &mut [f64]) {
+        let (m, p) = (self.m, self.p);
+        if self.bot.n == 0 {
+            return self.top.solve(b);
+        }
+        let nb = self.bot.n;
+        let (bt, rest) = b.split_at_mut(p * m);
+        let (bm, bbot) = rest.split_at_mut(2 * m);
+        // The bottom half's right-hand side in its own (reversed) order.
+        let mut yb = reversed_frames(bbot, m);
+        let mut yt = bt.to_vec();
+        let (top, bot) = (&mut self.top, &mut self.bot);
+        rayon::join(|| top.solve(&mut yt), || bot.solve(&mut yb));
+        // The halves' frames next to the middle: the top's p−2, p−1, the
+        // bottom's p+3, p+2 (its last two, reversed).
+        let tail_t = DVectorView::from_slice(&yt[(p - 2) * m..], 2 * m);
+        let tail_b = DVectorView::from_slice(&yb[(nb - 2) * m..], 2 * m);
+        let r = DVector::from_column_slice(bm) - &self.et * tail_t - &self.eb * tail_b;
+        let xm = view(&self.zinv, 2 * m) * r;
+        bm.copy_from_slice(xm.as_slice());
+        // Each half: x = y − A_half⁻¹·(Eᵀ·x_M), Eᵀ·x_M on its two frames
+        // next to the middle.
+        let mut ct = vec![0.0; p * m];
+        let mut cb = vec![0.0; nb * m];
+        ct[(p - 2) * m..].copy_from_slice(self.et.tr_mul(&xm).as_slice());
+        cb[(nb - 2) * m..].copy_from_slice(self.eb.tr_mul(&xm).as_slice());
+        let (top, bot) = (&mut self.top, &mut self.bot);
+        rayon::join(|| top.solve(&mut ct), || bot.solve(&mut cb));
+        for (x, (y, c)) in bt.iter_mut().zip(yt.iter().zip(&ct)) {
+            *x = y - c;
+        }
+        for (y, c) in yb.iter_mut().zip(&cb) {
+            *y -= c;
+        }
+        bbot.copy_from_slice(&reversed_frames(&yb, m));
     }
 }
 
@@ -673,48 +890,88 @@ mod tests {
 
     #[test]
     fn dense_blocks_match_a_dense_solve() {
-        let (n, m) = (6, 5);
-        // A fixed, irregular fill: sin of distinct arguments.
-        let fill = |t: usize, k: usize| {
-            move |i: usize, j: usize| ((1 + t * 31 + k * 7 + i * 5 + j * 3) as f64).sin() * 0.5
-        };
-        let diag: Vec<DMatrix<f64>> = (0..n)
-            .map(|t| {
-                let a = DMatrix::from_fn(m, m, fill(t, 0));
-                &a * a.transpose() + DMatrix::identity(m, m) * 12.0
-            })
-            .collect();
-        let up1: Vec<DMatrix<f64>> = (0..n - 1)
-            .map(|t| DMatrix::from_fn(m, m, fill(t, 1)))
-            .collect();
-        let up2: Vec<DMatrix<f64>> = (0..n - 2)
-            .map(|t| DMatrix::from_fn(m, m, fill(t, 2)))
-            .collect();
-        let mut dense = DMatrix::<f64>::zeros(n * m, n * m);
-        for t in 0..n {
-            dense.view_mut((t * m, t * m), (m, m)).copy_from(&diag[t]);
-            for (d, up) in [(1, &up1), (2, &up2)] {
-                if t + d < n {
-                    dense
-                        .view_mut((t * m, (t + d) * m), (m, m))
-                        .copy_from(&up[t]);
-                    dense
-                        .view_mut(((t + d) * m, t * m), (m, m))
-                        .copy_from(&up[t].transpose());
+        // m = 4, 5 take nalgebra's small-matrix loops, 27 (the rigid
+        // stage's) matrixmultiply's kernels; n = 1 and 2 have no or one
+        // coupling; 16 and 21 are factored from both ends.
+        for (n, m) in [(6usize, 5usize), (1, 4), (2, 3), (9, 27), (16, 4), (21, 27)] {
+            // A fixed, irregular fill: sin of distinct arguments.
+            let fill = |t: usize, k: usize| {
+                move |i: usize, j: usize| ((1 + t * 31 + k * 7 + i * 5 + j * 3) as f64).sin() * 0.5
+            };
+            let diag: Vec<DMatrix<f64>> = (0..n)
+                .map(|t| {
+                    let a = DMatrix::from_fn(m, m, fill(t, 0));
+                    &a * a.transpose() + DMatrix::identity(m, m) * (2.5 * m as f64)
+                })
+                .collect();
+            let up1: Vec<DMatrix<f64>> = (0..n.saturating_sub(1))
+                .map(|t| DMatrix::from_fn(m, m, fill(t, 1)))
+                .collect();
+            let up2: Vec<DMatrix<f64>> = (0..n.saturating_sub(2))
+                .map(|t| DMatrix::from_fn(m, m, fill(t, 2)))
+                .collect();
+            let mut dense = DMatrix::<f64>::zeros(n * m, n * m);
+            for t in 0..n {
+                dense.view_mut((t * m, t * m), (m, m)).copy_from(&diag[t]);
+                for (d, up) in [(1, &up1), (2, &up2)] {
+                    if t + d < n {
+                        dense
+                            .view_mut((t * m, (t + d) * m), (m, m))
+                            .copy_from(&up[t]);
+                        dense
+                            .view_mut(((t + d) * m, t * m), (m, m))
+                            .copy_from(&up[t].transpose());
+                    }
+                }
+            }
+            let rhs: Vec<f64> = (0..n * m).map(|i| (i as f64 * 0.37).cos()).collect();
+            let flat = |v: &[DMatrix<f64>]| -> Vec<f64> {
+                v.iter().flat_map(|b| b.iter().copied()).collect()
+            };
+            let mut f = BlockBanded::new(n, m);
+            // Only the lower triangle of a diagonal block is to be read.
+            let lower = |t: usize, out: &mut [f64]| {
+                for (jc, col) in out.chunks_exact_mut(m).enumerate() {
+                    for (i, v) in col.iter_mut().enumerate() {
+                        *v = if i >= jc { diag[t][(i, jc)] } else { f64::NAN };
+                    }
+                }
+            };
+            f.factor(lower, &flat(&up1), &flat(&up2)).unwrap();
+            // And from both ends (two-sided from TWO_SIDED_MIN frames).
+            let mut f2 = BlockBandSolver::new(n, m);
+            f2.factor(lower, &flat(&up1), &flat(&up2)).unwrap();
+            // Solved twice: the factor is reused.
+            for (scale, two) in [(1.0, false), (-2.0, false), (1.0, true), (-2.0, true)] {
+                let mut x: Vec<f64> = rhs.iter().map(|v| v * scale).collect();
+                if two {
+                    f2.solve(&mut x);
+                } else {
+                    f.solve(&mut x);
+                }
+                let want = dense
+                    .clone()
+                    .lu()
+                    .solve(&nalgebra::DVector::from_vec(rhs.clone()))
+                    .unwrap();
+                for i in 0..n * m {
+                    let w = want[i] * scale;
+                    assert!(
+                        (x[i] - w).abs() < 1e-10,
+                        "n {n} m {m}, {i}: {} vs {w}",
+                        x[i]
+                    );
                 }
             }
         }
-        let rhs: Vec<f64> = (0..n * m).map(|i| (i as f64 * 0.37).cos()).collect();
-        let mut x = rhs.clone();
-        solve_banded_blocks(&diag, &up1, &up2, &mut x).unwrap();
-        let want = dense.lu().solve(&nalgebra::DVector::from_vec(rhs)).unwrap();
-        for i in 0..n * m {
-            assert!(
-                (x[i] - want[i]).abs() < 1e-10,
-                "{i}: {} vs {}",
-                x[i],
-                want[i]
-            );
-        }
+    }
+
+    #[test]
+    fn dense_blocks_refuse_an_indefinite_matrix() {
+        // Two frames of I coupled by 1.1·I: eigenvalues 1 ± 1.1.
+        let mut f = BlockBanded::new(2, 2);
+        let eye = |_: usize, out: &mut [f64]| out.copy_from_slice(&[1.0, 0.0, 0.0, 1.0]);
+        assert!(f.factor(eye, &[1.1, 0.0, 0.0, 1.1], &[]).is_none());
+        assert!(f.factor(eye, &[0.9, 0.0, 0.0, 0.9], &[]).is_some());
     }
 }

@@ -23,15 +23,15 @@
 //! bone), since its twist moves no joint: 27 parameters a frame. Frames
 //! couple only through the acceleration term, so the Gauss–Newton normal
 //! equations are block pentadiagonal in time with 27×27 blocks
-//! ([`crate::banded::solve_banded_blocks`]).
+//! ([`crate::banded::BlockBandSolver`], factored from both ends on two threads).
 
-use crate::banded::solve_banded_blocks;
+use crate::banded::BlockBandSolver;
 use crate::model::BodyModel;
 use crate::observe::Observations;
 use crate::solve::ReconParams;
 use crate::{ReconError, Result};
-use glam::{DQuat, DVec3};
-use nalgebra::DMatrix;
+use glam::{DMat3, DQuat, DVec3};
+use rayon::prelude::*;
 use vbhas_motion::{fit_vbhas16, fk_all, vbhas16_skeleton, Unit, VBHAS16_JOINTS, VBHAS16_PARENTS};
 
 /// Parameters of one frame: the root position, then the rotation of each
@@ -48,6 +48,9 @@ struct Layout {
     child: [Option<usize>; 16],
     /// The rotated proper ancestors of each joint (each moves it).
     ancestors: [Vec<usize>; 16],
+    /// Where each joint's [`jacobian`] entries start in a frame's, and
+    /// (last) their total.
+    jstart: [usize; 17],
 }
 
 impl Layout {
@@ -80,10 +83,19 @@ impl Layout {
             }
             up
         });
+        let mut jstart = [0; 17];
+        for jn in 0..16 {
+            let dof: usize = ancestors[jn]
+                .iter()
+                .filter_map(|&a: &usize| params[a].map(|(_, d)| d))
+                .sum();
+            jstart[jn + 1] = jstart[jn] + 3 + dof;
+        }
         Layout {
             params,
             child,
             ancestors,
+            jstart,
         }
     }
 
@@ -141,23 +153,29 @@ fn retract(layout: &Layout, axes: &[[DVec3; 3]; 16], pose: &Pose, step: &[f64]) 
     }
 }
 
-/// The parameters that move joint `k` of positions `p`, each with
-/// ∂p_k/∂parameter: the axes for the root position, `a × (p_k − p_i)` for
-/// axis `a` of ancestor `i` (−[p_k − p_i]× applied to the axis).
+/// Appends to `out` the parameters that move joint `k` of positions `p`,
+/// each with ∂p_k/∂parameter: the axes for the root position, `a × (p_k −
+/// p_i)` for axis `a` of ancestor `i` (−[p_k − p_i]× applied to the axis);
+/// `layout.jstart` counts them.
 fn jacobian(
     layout: &Layout,
     axes: &[[DVec3; 3]; 16],
     p: &[DVec3; 16],
     k: usize,
-) -> Vec<(usize, DVec3)> {
-    let mut out = vec![(0, DVec3::X), (1, DVec3::Y), (2, DVec3::Z)];
+    out: &mut Vec<(usize, DVec3)>,
+) {
+    out.extend([(0, DVec3::X), (1, DVec3::Y), (2, DVec3::Z)]);
     for &i in &layout.ancestors[k] {
         if let Some((at, dof)) = layout.params[i] {
             let arm = p[k] - p[i];
             out.extend((0..dof).map(|a| (at + a, axes[i][a].cross(arm))));
         }
     }
-    out
+}
+
+/// `a·bᵀ`.
+fn outer(a: DVec3, b: DVec3) -> DMat3 {
+    DMat3::from_cols(a * b.x, a * b.y, a * b.z)
 }
 
 /// Residual weights: the position refinement's (`√w·f/σ_px` per joint,
@@ -250,86 +268,129 @@ pub(crate) fn refine_rigid(
     let mut current = cost(obs, &w, &cur);
     let mut lambda = 1e-4;
     let wa2 = w.acc * w.acc;
+    // Buffers of every iteration: the Jacobians, the normal equations'
+    // blocks (`diag` only its lower triangle), the gradient, the factor.
+    let mm = M * M;
+    let per_frame = layout.jstart[16];
+    let mut jac: Vec<(usize, DVec3)> = Vec::with_capacity(n * per_frame);
+    let mut diag = vec![0.0; n * mm];
+    // A block per frame (the last one or two unused), so that frames
+    // assemble in parallel.
+    let mut up1 = vec![0.0; n * mm];
+    let mut up2 = vec![0.0; n * mm];
+    let mut g = vec![0.0; n * M];
+    let mut step = vec![0.0; n * M];
+    let mut solver = BlockBandSolver::new(n, M);
     let mut iterations = 0;
     'outer: for _ in 0..params.rigid_iterations {
         iterations += 1;
         let axes: Vec<[[DVec3; 3]; 16]> = cur.iter().map(|p| layout.axes(p)).collect();
-        let jac: Vec<Vec<Vec<(usize, DVec3)>>> = cur
-            .iter()
-            .zip(&axes)
-            .map(|(p, ax)| (0..16).map(|k| jacobian(&layout, ax, p, k)).collect())
-            .collect();
-        let mut diag = vec![DMatrix::<f64>::zeros(M, M); n];
-        let mut up1 = vec![DMatrix::<f64>::zeros(M, M); n.saturating_sub(1)];
-        let mut up2 = vec![DMatrix::<f64>::zeros(M, M); n.saturating_sub(2)];
-        let mut g = vec![0.0; n * M];
-        for k in 0..n {
-            for jn in 0..16 {
-                let Some(r) = obs.rays[k][jn] else { continue };
-                let x = cur[k][jn];
-                let s2 = w.reproj[k][jn].powi(2);
-                let iz = 1.0 / x.z;
-                let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
-                let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
-                let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
-                // ∂(u, v)/∂parameter.
-                let rows: Vec<(usize, f64, f64)> = jac[k][jn]
-                    .iter()
-                    .map(|&(i, d)| (i, ju.dot(d), jv.dot(d)))
-                    .collect();
-                for &(i, au, av) in &rows {
-                    g[k * M + i] += s2 * (au * ru + av * rv);
-                    for &(i2, bu, bv) in &rows {
-                        diag[k][(i, i2)] += s2 * (au * bu + av * bv);
+        jac.clear();
+        for (p, ax) in cur.iter().zip(&axes) {
+            for k in 0..16 {
+                jacobian(&layout, ax, p, k, &mut jac);
+            }
+        }
+        let rows = |f: usize, jn: usize| {
+            &jac[f * per_frame + layout.jstart[jn]..f * per_frame + layout.jstart[jn + 1]]
+        };
+        // The acceleration about frame c has weights 1, −2, 1 on frames
+        // c−1, c, c+1 (for 1 ≤ c ≤ n−2); frame f's weight in it.
+        let coef = |f: usize, c: usize| -> f64 {
+            if c == 0 || c + 2 > n || f + 1 < c || f > c + 1 {
+                0.0
+            } else {
+                [1.0, -2.0, 1.0][f + 1 - c]
+            }
+        };
+        // Per frame and joint, the residuals' Hessian on the joint's
+        // position is one 3×3 matrix (reprojection through the camera plus
+        // the acceleration terms summed over the three frames that hold
+        // it), so each block is Jᵀ·H·J over the joint's few parameters
+        // (a joint moves with its ancestors only), lower triangle only.
+        let blocks = diag
+            .par_chunks_mut(mm)
+            .zip(g.par_chunks_mut(M))
+            .zip(up1.par_chunks_mut(mm).zip(up2.par_chunks_mut(mm)));
+        blocks.enumerate().for_each(|(f, ((h, gf), (u1, u2)))| {
+            h.fill(0.0);
+            gf.fill(0.0);
+            let cs = f.saturating_sub(1)..f + 2;
+            let acc_ff: f64 = wa2 * cs.clone().map(|c| coef(f, c).powi(2)).sum::<f64>();
+            for (jn, &x) in cur[f].iter().enumerate() {
+                let mut hm = DMat3::from_diagonal(DVec3::splat(acc_ff));
+                let mut e: DVec3 = cs
+                    .clone()
+                    .filter(|&c| coef(f, c) != 0.0)
+                    .map(|c| {
+                        wa2 * coef(f, c) * (cur[c + 1][jn] - 2.0 * cur[c][jn] + cur[c - 1][jn])
+                    })
+                    .sum();
+                if let Some(r) = obs.rays[f][jn] {
+                    let s2 = w.reproj[f][jn].powi(2);
+                    let iz = 1.0 / x.z;
+                    let ju = DVec3::new(iz, 0.0, -x.x * iz * iz);
+                    let jv = DVec3::new(0.0, iz, -x.y * iz * iz);
+                    let (ru, rv) = (x.x * iz - r.x, x.y * iz - r.y);
+                    hm += s2 * (outer(ju, ju) + outer(jv, jv));
+                    e += s2 * (ju * ru + jv * rv);
+                }
+                let js = rows(f, jn);
+                for (u, &(iu, au)) in js.iter().enumerate() {
+                    gf[iu] += au.dot(e);
+                    let hau = hm * au;
+                    for &(iv, av) in &js[..=u] {
+                        let (row, col) = (iu.max(iv), iu.min(iv));
+                        h[col * M + row] += hau.dot(av);
                     }
                 }
             }
-        }
-        // Acceleration of each joint about frame c: frames c−1, c, c+1
-        // with weights 1, −2, 1; blocks above the diagonal only.
-        for c in 1..n.saturating_sub(1) {
-            let trio = [(c - 1, 1.0), (c, -2.0), (c + 1, 1.0)];
-            for jn in 0..16 {
-                let d = cur[c + 1][jn] - 2.0 * cur[c][jn] + cur[c - 1][jn];
-                for &(fa, ca) in &trio {
-                    for &(ia, va) in &jac[fa][jn] {
-                        g[fa * M + ia] += wa2 * ca * va.dot(d);
-                        for &(fb, cb) in trio.iter().filter(|(fb, _)| *fb >= fa) {
-                            let h = match fb - fa {
-                                0 => &mut diag[fa],
-                                1 => &mut up1[fa],
-                                _ => &mut up2[fa],
-                            };
-                            for &(ib, vb) in &jac[fb][jn] {
-                                h[(ia, ib)] += wa2 * ca * cb * va.dot(vb);
-                            }
+            // Frames one and two ahead: the weights summed over the
+            // accelerations that hold both, times Jₜᵀ·Jₜ₊ₖ per joint.
+            for (d, blk) in [(1, u1), (2, u2)] {
+                if f + d >= n {
+                    continue;
+                }
+                let wk: f64 = wa2 * cs.clone().map(|c| coef(f, c) * coef(f + d, c)).sum::<f64>();
+                blk.fill(0.0);
+                if wk == 0.0 {
+                    continue;
+                }
+                for jn in 0..16 {
+                    let theirs = rows(f + d, jn);
+                    for &(iu, au) in rows(f, jn) {
+                        let au = au * wk;
+                        for &(iv, av) in theirs {
+                            blk[iv * M + iu] += au.dot(av);
                         }
                     }
                 }
             }
-        }
+        });
         for _ in 0..6 {
-            let damped: Vec<DMatrix<f64>> = diag
-                .iter()
-                .map(|h| {
-                    let mut d = h.clone();
-                    for i in 0..M {
-                        d[(i, i)] += lambda * h[(i, i)].max(1e-9);
-                    }
-                    d
-                })
-                .collect();
-            let mut step: Vec<f64> = g.iter().map(|v| -v).collect();
-            if solve_banded_blocks(&damped, &up1, &up2, &mut step).is_none() {
+            let damped = |t: usize, out: &mut [f64]| {
+                let h = &diag[t * mm..(t + 1) * mm];
+                out.copy_from_slice(h);
+                for i in 0..M {
+                    out[i * M + i] += lambda * h[i * M + i].max(1e-9);
+                }
+            };
+            if solver.factor(damped, &up1, &up2).is_none() {
                 lambda *= 10.0;
                 continue;
             }
-            let trial: Vec<Pose> = poses
-                .iter()
-                .enumerate()
-                .map(|(k, q)| retract(&layout, &axes[k], q, &step[k * M..(k + 1) * M]))
-                .collect();
-            let trial_pts: Vec<[DVec3; 16]> = trial.iter().map(|q| fk(&model.offsets, q)).collect();
+            for (s, v) in step.iter_mut().zip(&g) {
+                *s = -v;
+            }
+            solver.solve(&mut step);
+            let (trial, trial_pts): (Vec<Pose>, Vec<[DVec3; 16]>) = poses
+                .par_iter()
+                .zip(axes.par_iter().zip(step.par_chunks(M)))
+                .map(|(q, (ax, st))| {
+                    let q = retract(&layout, ax, q, st);
+                    (q, fk(&model.offsets, &q))
+                })
+                .unzip();
             let c = cost(obs, &w, &trial_pts);
             if c < current {
                 let gain = (current - c) / current.max(1e-300);
@@ -387,7 +448,10 @@ mod tests {
             let minus = fk(&m.offsets, &retract(&layout, &axes, &pose, &step));
             for k in 0..16 {
                 let numeric = (plus[k] - minus[k]) / (2.0 * h);
-                let analytic: DVec3 = jacobian(&layout, &axes, &p, k)
+                let mut rows = Vec::new();
+                jacobian(&layout, &axes, &p, k, &mut rows);
+                assert_eq!(rows.len(), layout.jstart[k + 1] - layout.jstart[k]);
+                let analytic: DVec3 = rows
                     .iter()
                     .filter(|(i, _)| *i == param)
                     .map(|(_, d)| *d)
@@ -404,10 +468,9 @@ mod tests {
         assert_eq!(layout.params[j::L_WRIST], None);
         assert_eq!(layout.params[j::CHEST].map(|x| x.1), Some(3));
         assert_eq!(layout.params[j::L_ELBOW].map(|x| x.1), Some(2));
-        assert_eq!(
-            jacobian(&layout, &axes, &p, j::L_WRIST).len(),
-            3 + 3 + 3 + 2 + 2
-        );
+        let mut rows = Vec::new();
+        jacobian(&layout, &axes, &p, j::L_WRIST, &mut rows);
+        assert_eq!(rows.len(), 3 + 3 + 3 + 2 + 2);
     }
 
     /// 30 frames of CMU 131_01 (30 fps) seen from 4 m: its scene and the
