@@ -16,16 +16,8 @@ use std::path::PathBuf;
     vbhas capture frames/ --labels frames/truth.track2d.json --camera frames/camera.json --skeleton walk.bvh -o out.bvh && vbhas eval --truth frames/truth.points3d.json out.bvh\n  \
     vbhas capture frames/ --labels first.json --fix fixes.json --track t.track2d.json --points p.points3d.json -o walk.bvh")]
 pub struct Args {
-    /// Folder of frames (PNG, JPEG or EXR, natural order of names).
-    #[arg(value_name = "FRAMES")]
-    pub frames: PathBuf,
-    /// Joint pixels to start from: a labels document or a track2d
-    /// document (its first frame).
-    #[arg(long, value_name = "LABELS.json")]
-    pub labels: PathBuf,
-    /// User corrections (a corrections document), as `vbhas track --fix`.
-    #[arg(long, value_name = "FIXES.json")]
-    pub fix: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: super::track::TrackInput,
     /// Frames per second of the video.
     #[arg(long, value_name = "FPS", value_parser = super::parse_fps)]
     pub fps: Option<f64>,
@@ -53,10 +45,9 @@ pub struct Args {
 
 /// Runs `vbhas capture`.
 pub fn run(args: Args) -> anyhow::Result<()> {
+    let frames = args.input.frames.clone();
     let track_args = super::track::Args {
-        frames: args.frames.clone(),
-        labels: args.labels,
-        fix: args.fix,
+        input: args.input,
         output: None,
         fps: args.fps,
         similarity: None,
@@ -70,11 +61,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     // recon's input is the track in memory; `input` names nothing it reads.
     let recon_args = super::recon::Args {
-        input: args.frames.clone(),
+        input: frames.clone(),
         subject: args.subject,
         view: None,
         rig: None,
-        frames: Some(args.frames.clone()),
+        frames: Some(frames.clone()),
         params: args.recon_params,
         print_params: false,
         output: args.output,
@@ -87,7 +78,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         &recon_args,
         &recon_params,
         &tracked.track2d,
-        &format!("the track of {}", args.frames.display()),
+        &format!("the track of {}", frames.display()),
     )?;
     // Both halves succeeded: now write, the track first.
     if let Some(path) = &args.track {

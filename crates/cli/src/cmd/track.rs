@@ -35,18 +35,8 @@ use vbhas_track::{
     vbhas track frames/ --labels first.json -o t.json --report --json | jq '.[0]'\n  \
     vbhas track frames/ --labels first.json -o t.json && vbhas overlay frames/ t.json --out check/")]
 pub struct Args {
-    /// Folder of frames.
-    #[arg(value_name = "FRAMES")]
-    pub frames: PathBuf,
-    /// Joint pixels to start from: a labels document (all 16 joints on
-    /// one frame) or a track2d document (its first frame).
-    #[arg(long, value_name = "LABELS.json")]
-    pub labels: PathBuf,
-    /// User corrections (a corrections document: frame, joint, x, y):
-    /// those joints are imposed on those frames and the tracker is
-    /// re-anchored there.
-    #[arg(long, value_name = "FIXES.json")]
-    pub fix: Option<PathBuf>,
+    #[command(flatten)]
+    pub input: TrackInput,
     /// Output file (written atomically); stdout when absent or `-`.
     #[arg(short, long, value_name = "PATH")]
     pub output: Option<PathBuf>,
@@ -83,6 +73,24 @@ pub struct Args {
     /// tracker's own low-reliability line).
     #[arg(long, value_name = "R", requires = "report")]
     pub threshold: Option<f64>,
+}
+
+/// The frames, the first labels and the corrections: what `vbhas track`
+/// and `vbhas capture` both take.
+#[derive(clap::Args)]
+pub struct TrackInput {
+    /// Folder of frames (PNG, JPEG or EXR, natural order of names).
+    #[arg(value_name = "FRAMES")]
+    pub frames: PathBuf,
+    /// Joint pixels to start from: a labels document (all 16 joints on
+    /// one frame) or a track2d document (its first frame).
+    #[arg(long, value_name = "LABELS.json")]
+    pub labels: PathBuf,
+    /// User corrections (a corrections document: frame, joint, x, y):
+    /// those joints are imposed on those frames and the tracker is
+    /// re-anchored there.
+    #[arg(long, value_name = "FIXES.json")]
+    pub fix: Option<PathBuf>,
 }
 
 /// `--similarity`.
@@ -228,10 +236,10 @@ fn report_table(r: &Report) -> String {
 /// result and the parameters it ran with. `vbhas capture` runs it too.
 pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
     let params = params(args)?;
-    let paths = frame_paths(&args.frames)?;
-    let seed = seed(&args.labels)?;
+    let paths = frame_paths(&args.input.frames)?;
+    let seed = seed(&args.input.labels)?;
     let size = vbhas_track::check_frame_sizes(&paths)?;
-    let fixes = match &args.fix {
+    let fixes = match &args.input.fix {
         Some(path) => {
             let c = Corrections::from_json(&read_file(path)?)
                 .with_context(|| path.display().to_string())?;
@@ -248,7 +256,7 @@ pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
     ));
     let start = std::time::Instant::now();
     let tracked: Tracked = track_files(&paths, &seed, &fixes, &params, None)
-        .with_context(|| args.frames.display().to_string())?;
+        .with_context(|| args.input.frames.display().to_string())?;
     let secs = start.elapsed().as_secs_f64();
     msg::info(format_args!(
         "tracked {} frames in {secs:.2} s ({:.1} frames/s)",
