@@ -12,7 +12,7 @@ mod util;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use util::{bone_length_spread_m, fixture, max_joint_gap_m, render_following, scratch, vbhas};
+use util::{bone_length_spread_m, fixture, max_joint_gap_m, render_natural, scratch, vbhas};
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::{read_bvh, BvhReadOptions, Labels, Points3d, Track2d};
 
@@ -23,26 +23,7 @@ fn clip() -> &'static (tempfile::TempDir, PathBuf, PathBuf) {
     static CLIP_DIR: OnceLock<(tempfile::TempDir, PathBuf, PathBuf)> = OnceLock::new();
     CLIP_DIR.get_or_init(|| {
         let dir = scratch();
-        let (frames, cam) = render_following(
-            dir.path(),
-            &fixture(CLIP),
-            "0,1.3,4",
-            "0,1.1,0",
-            &[
-                "--fps",
-                "30",
-                "--frames",
-                "0:45",
-                "--look",
-                "natural",
-                "--background",
-                "clutter",
-                "--noise",
-                "2",
-                "--seed",
-                "1",
-            ],
-        );
+        let (frames, cam) = render_natural(dir.path(), &fixture(CLIP), "0:45");
         (dir, frames, cam)
     })
 }

@@ -51,36 +51,27 @@ fn recon_lifts_exact_2d_back_to_the_truth() {
     let truth = setup(d);
     let out = d.join("out.points3d.json");
     let log = d.join("log.json");
-    vbhas()
-        .arg("recon")
-        .arg(d.join("t.json"))
-        .arg("--camera")
-        .arg(d.join("cam.json"))
-        .arg("--skeleton")
-        .arg(fixture("cmu-misc/131_01.bvh"))
-        .arg("-o")
-        .arg(&out)
-        .arg("--log")
-        .arg(&log)
-        .assert()
-        .success();
+    // The exact track through the true camera and skeleton, to `-o`.
+    let recon_to = |output: &Path| {
+        let mut cmd = vbhas();
+        cmd.arg("recon")
+            .arg(d.join("t.json"))
+            .arg("--camera")
+            .arg(d.join("cam.json"))
+            .arg("--skeleton")
+            .arg(fixture("cmu-misc/131_01.bvh"))
+            .arg("-o")
+            .arg(output);
+        cmd
+    };
+    recon_to(&out).arg("--log").arg(&log).assert().success();
     let p = Points3d::from_json(&std::fs::read(&out).unwrap()).unwrap();
     assert_eq!(p.frames.len(), 120);
     let e = mpjpe_mm(&truth, &p);
     assert!(e < 5.0, "sequence solver, exact 2D: {e:.2} mm");
     // BVH out: the fitted skeleton's FK is the result.
     let bvh = d.join("out.bvh");
-    vbhas()
-        .arg("recon")
-        .arg(d.join("t.json"))
-        .arg("--camera")
-        .arg(d.join("cam.json"))
-        .arg("--skeleton")
-        .arg(fixture("cmu-misc/131_01.bvh"))
-        .arg("-o")
-        .arg(&bvh)
-        .assert()
-        .success();
+    recon_to(&bvh).assert().success();
     let m = vbhas_motion::read_bvh(&bvh, vbhas_motion::BvhReadOptions::default()).unwrap();
     assert_eq!(m.frames(), 120);
     // The rigid stage: the points are a pose of the skeleton, so its BVH

@@ -14,7 +14,7 @@ mod util;
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use util::{fixture, render_following, scratch, vbhas};
+use util::{fixture, render_natural, scratch, vbhas};
 use vbhas_eval::{eval_2d, Eval2dParams};
 use vbhas_motion::{Correction, Corrections, JointState, Labels, Track2d, VBHAS16_JOINTS};
 
@@ -26,26 +26,7 @@ fn clip() -> &'static (tempfile::TempDir, PathBuf) {
     static CLIP_DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
     CLIP_DIR.get_or_init(|| {
         let dir = scratch();
-        let (frames, _) = render_following(
-            dir.path(),
-            &fixture(CLIP),
-            "0,1.3,4",
-            "0,1.1,0",
-            &[
-                "--fps",
-                "30",
-                "--frames",
-                FRAMES,
-                "--look",
-                "natural",
-                "--background",
-                "clutter",
-                "--noise",
-                "2",
-                "--seed",
-                "1",
-            ],
-        );
+        let (frames, _) = render_natural(dir.path(), &fixture(CLIP), FRAMES);
         (dir, frames)
     })
 }

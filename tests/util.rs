@@ -91,6 +91,34 @@ pub fn render_following(
     (frames, cam)
 }
 
+/// The scene of the capture and track tests (and the README's main job):
+/// `motion` at 30 fps, `frames` (`A:B`), natural look on clutter with
+/// sensor noise 2, seed 1, through a camera 4 m away at chest height
+/// stood back to frame the root path ([`render_following`]).
+#[allow(dead_code)] // Only the capture and track tests use it.
+pub fn render_natural(dir: &Path, motion: &Path, frames: &str) -> (PathBuf, PathBuf) {
+    render_following(
+        dir,
+        motion,
+        "0,1.3,4",
+        "0,1.1,0",
+        &[
+            "--fps",
+            "30",
+            "--frames",
+            frames,
+            "--look",
+            "natural",
+            "--background",
+            "clutter",
+            "--noise",
+            "2",
+            "--seed",
+            "1",
+        ],
+    )
+}
+
 /// The largest distance, metres, between a joint of `a` and the same joint
 /// of `b` over every frame both know (issue 7 item 6: a BVH against the
 /// points3d it was fitted to, with no alignment).
