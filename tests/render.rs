@@ -422,15 +422,16 @@ fn follow_keeps_the_path_in_view() {
 #[test]
 fn follow_reads_amc_with_its_asf() {
     let dir = scratch();
+    let view = [
+        "--eye",
+        "0,1.3,4",
+        "--look-at",
+        "0,1.1,0",
+        "--follow",
+        "root",
+    ];
     let follow = |name: &str, motion: &str, extra: &[&str]| {
-        let mut args = vec![
-            "--eye",
-            "0,1.3,4",
-            "--look-at",
-            "0,1.1,0",
-            "--follow",
-            "root",
-        ];
+        let mut args = view.to_vec();
         args.push(motion);
         args.extend_from_slice(extra);
         let path = camera(dir.path(), name, &args);
@@ -462,14 +463,7 @@ fn follow_reads_amc_with_its_asf() {
     assert!(centre(&from_amc).z > 4.0, "{}", centre(&from_amc));
     vbhas()
         .arg("camera")
-        .args([
-            "--eye",
-            "0,1.3,4",
-            "--look-at",
-            "0,1.1,0",
-            "--follow",
-            "root",
-        ])
+        .args(view)
         .arg(&amc)
         .assert()
         .code(2)
