@@ -41,10 +41,10 @@
 //!   1312, ppca 1300, gmm 1413), its novelty peak (1.00) is above 8 of the
 //!   10 true cuts' (0.63 to 1.09), and its two sides are as well separated
 //!   as at true cuts, so no significance test drops it alone.
-//! - 86_01 3278 (hand 3199, window ends 3249) and 86_09 3598 (window starts
-//!   3599) are placement: at 86_01 the walk slows from 3150 and the kick
+//! - 86_01 3278 (hand 3200, window ends 3250) and 86_09 3598 (window starts
+//!   3600) are placement: at 86_01 the walk slows from 3150 and the kick
 //!   starts at 3275, and the hand cut marks where the old action fades; at
-//!   86_09 the legs start at 3600 to 3650 and the hand cut (3669) marks
+//!   86_09 the legs start at 3600 to 3650 and the hand cut (3670) marks
 //!   where the walk is under way. No one placement rule suits both: the
 //!   middle of the transition gives 3288 and 3623 but moves 2846 out of its
 //!   window; the k-means step alone keeps 7 of 11 cuts correct.
@@ -61,8 +61,12 @@ mod cuts;
 use cuts::{amc, fixture, matches, Tally, Window};
 use vbhas_motiondb::{p45, segment, CoarseCurve, Features, SegmentMethod, SegmentParams};
 
-/// Truth windows of one trial from mocap.txt (0-based; the last line of a
-/// trial gives its length, not a cut) and the trial's length.
+/// Truth windows of one trial from mocap.txt and the trial's length (the
+/// last line of a trial gives it, not a cut). The file counts from 1 and
+/// `b` is the last frame of an action: Zhou's own reader (`cmuHuman.m` of
+/// his ACA/CTW code, `s(m + 1) = b + 1`) starts the next action at 1-based
+/// `b + 1`, which is 0-based `b`, the first frame of the new segment, as a
+/// [`vbhas_motiondb::Cut`] counts. So `a`, `b`, `c` are used as they stand.
 fn truth(trial: &str) -> (Vec<Window>, usize) {
     let text = std::fs::read_to_string(fixture("cmu86/mocap.txt")).unwrap();
     let mut lines = text.lines().map(str::trim);
@@ -78,13 +82,13 @@ fn truth(trial: &str) -> (Vec<Window>, usize) {
                 .map(|x| x.parse().unwrap())
                 .collect();
             Window {
-                start: v[0] - 1,
-                centre: v[1] - 1,
-                end: v[2] - 1,
+                start: v[0],
+                centre: v[1],
+                end: v[2],
             }
         })
         .collect();
-    let length = rows.last().unwrap().centre + 1;
+    let length = rows.last().unwrap().centre;
     (rows[..rows.len() - 1].to_vec(), length)
 }
 

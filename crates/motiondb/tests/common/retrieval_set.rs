@@ -49,16 +49,16 @@ pub fn cmu86_segments(trial: &str) -> Vec<(String, usize, usize)> {
         .take_while(|l| !l.is_empty())
         .map(|l| {
             let v: Vec<&str> = l.split_whitespace().collect();
-            (v[0].to_string(), v[2].parse::<usize>().unwrap() - 1)
+            (v[0].to_string(), v[2].parse::<usize>().unwrap())
         })
         .collect();
-    // Row k's cut ends segment k (labelled by row k); the last row gives
-    // the trial's length.
+    // Row k's cut `b` is the 1-based last frame of action k (Zhou's reader
+    // starts the next at 1-based b + 1), so 0-based it ends the half-open
+    // segment k; the last row's is the trial's length.
     let mut out = Vec::new();
     let mut start = 0;
-    for (k, (label, cut)) in rows.iter().enumerate() {
-        let end = if k + 1 == rows.len() { cut + 1 } else { *cut };
-        out.push((label.clone(), start, end));
+    for (label, cut) in &rows {
+        out.push((label.clone(), start, *cut));
         start = *cut;
     }
     out
