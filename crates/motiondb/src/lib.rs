@@ -15,7 +15,12 @@
 //!   JSON document ([`Segmentation::to_json`], [`Segmentation::from_json`]).
 //! - [`concat_crossfade`]: single-action clips joined with aligned 0.5 s
 //!   cross-fades, whose fade intervals are the truth of a segmentation
-//!   (spec 06 §1.9's synthetic sequences; [`Concatenation`]).
+//!   (spec 06 §1.9's synthetic sequences; [`Concatenation`], whose
+//!   [`Concatenation::truth`] is their `segtruth` document).
+//! - [`score_cuts`]: cuts against a [`SegTruth`] (the `segtruth` document
+//!   of known transitions), matched one to one, as a [`SegScore`]: per
+//!   transition the matched cut and its frame error, false cuts,
+//!   precision, recall, F ([`SegSummary`], also pooled over motions).
 //! - [`extract_keyframes`]: a motion's key-frames by LCS on its eight bone
 //!   angles, for a count, a compression ratio or a fixed δ, as a
 //!   [`Keyframes`] document.
@@ -50,6 +55,7 @@ mod linalg;
 mod nnrule;
 mod refine;
 pub mod retrieval;
+pub mod segeval;
 pub mod segment;
 pub mod synth;
 pub mod tree;
@@ -72,6 +78,10 @@ pub use refine::{pose_curve, refine, PoseCurve, ANGLE_WEIGHT};
 pub use retrieval::{
     elastic_match, nearest_centre, nearest_neighbour, ClipFeatures, ClipKeys, KeySet, Level,
     Matcher, ANALYSIS_FPS, MIN_CLIP_FRAMES,
+};
+pub use segeval::{
+    score_cuts, SegScore, SegSummary, SegTruth, Transition, TransitionScore, SEGTRUTH_KIND,
+    SEGTRUTH_VERSION,
 };
 pub use segment::{
     segment, CoarseCurve, Cut, SegmentMethod, SegmentParams, SegmentRange, Segmentation,

@@ -10,6 +10,7 @@
 //! entry point.
 
 use crate::error::{MotionDbError, Result};
+use crate::segeval::{SegTruth, Transition};
 use crate::segment::SegmentRange;
 use glam::{DQuat, DVec3};
 use vbhas_motion::{LocalTransform, Motion};
@@ -22,6 +23,29 @@ pub struct Concatenation {
     /// Each join's cross-fade interval `[start, end)` in the joined motion's
     /// frames, in order: the truth of a segmentation (spec 06 §1.9).
     pub fades: Vec<SegmentRange>,
+}
+
+impl Concatenation {
+    /// The truth of the joined motion: one transition per join, its
+    /// cross-fade interval, labelled `from` clip `i` `to` clip `i + 1` by
+    /// `labels` (one per clip, in order; a missing label stays unset).
+    pub fn truth<S: AsRef<str>>(&self, labels: &[S]) -> SegTruth {
+        let label = |i: usize| labels.get(i).map(|l| l.as_ref().to_string());
+        SegTruth {
+            fps: self.motion.fps(),
+            frames: self.motion.frames(),
+            transitions: self
+                .fades
+                .iter()
+                .enumerate()
+                .map(|(i, r)| Transition {
+                    from: label(i),
+                    to: label(i + 1),
+                    ..Transition::new(r.start, r.end)
+                })
+                .collect(),
+        }
+    }
 }
 
 /// The root's heading: the angle about +Y of its forward (+Z) axis projected
@@ -165,6 +189,20 @@ mod tests {
         assert!((p - DVec3::new(start, 1.0, 0.0)).length() < 0.61, "{p}");
         let v = root(250).translation - root(249).translation;
         assert!((v.length() - 0.01).abs() < 1e-9 && v.x.abs() < 1e-9, "{v}");
+        // Its truth: the fade, labelled by the clips.
+        let t = c.truth(&["walk", "run"]);
+        assert_eq!((t.frames, t.fps), (290, 120.0));
+        assert_eq!(
+            t.transitions,
+            vec![Transition {
+                cut: None,
+                from: Some("walk".into()),
+                to: Some("run".into()),
+                ..Transition::new(140, 200)
+            }]
+        );
+        t.validate().unwrap();
+        assert_eq!(c.truth::<&str>(&[]).transitions[0].from, None);
     }
 
     #[test]

@@ -55,41 +55,83 @@
 //!   that passes, `max_points` 300, is chance); a Foote checkerboard
 //!   novelty, or joint velocities appended to the poses, do no better.
 
-#[path = "common/cuts.rs"]
-mod cuts;
+#[path = "common/cmu86.rs"]
+mod cmu86;
 
-use cuts::{amc, fixture, matches, Tally, Window};
-use vbhas_motiondb::{p45, segment, CoarseCurve, Features, SegmentMethod, SegmentParams};
+use cmu86::{amc, fixture};
+use vbhas_motiondb::{
+    p45, score_cuts, segment, CoarseCurve, Features, SegScore, SegSummary, SegTruth, SegmentMethod,
+    SegmentParams, Transition,
+};
 
-/// Truth windows of one trial from mocap.txt and the trial's length (the
-/// last line of a trial gives it, not a cut). The file counts from 1 and
+/// One trial's truth as `mocap.txt` gives it. The file counts from 1 and
 /// `b` is the last frame of an action: Zhou's own reader (`cmuHuman.m` of
 /// his ACA/CTW code, `s(m + 1) = b + 1`) starts the next action at 1-based
 /// `b + 1`, which is 0-based `b`, the first frame of the new segment, as a
-/// [`vbhas_motiondb::Cut`] counts. So `a`, `b`, `c` are used as they stand.
-fn truth(trial: &str) -> (Vec<Window>, usize) {
+/// [`vbhas_motiondb::Cut`] counts. So `a`, `b`, `c` are used as they stand:
+/// a cut anywhere in `a..=c` is right, the transition `[a, c + 1)` with
+/// the hand cut `b`, from the row's action to the next row's. The trial's
+/// last line gives its length, not a cut.
+fn mocap_txt_truth(trial: &str) -> SegTruth {
     let text = std::fs::read_to_string(fixture("cmu86/mocap.txt")).unwrap();
     let mut lines = text.lines().map(str::trim);
     lines
         .find(|l| *l == format!("86 {trial}"))
         .expect("trial in mocap.txt");
-    let rows: Vec<Window> = lines
+    let rows: Vec<(String, [usize; 3])> = lines
         .take_while(|l| !l.is_empty())
         .map(|l| {
-            let v: Vec<usize> = l
-                .split_whitespace()
-                .skip(1)
-                .map(|x| x.parse().unwrap())
-                .collect();
-            Window {
-                start: v[0],
-                centre: v[1],
-                end: v[2],
+            let mut words = l.split_whitespace();
+            let label = words.next().unwrap().to_string();
+            let v: Vec<usize> = words.map(|x| x.parse().unwrap()).collect();
+            (label, [v[0], v[1], v[2]])
+        })
+        .collect();
+    let transitions = rows
+        .windows(2)
+        .map(|w| {
+            let (from, [a, b, c]) = &w[0];
+            Transition {
+                cut: Some(*b),
+                from: Some(from.clone()),
+                to: Some(w[1].0.clone()),
+                ..Transition::new(*a, c + 1)
             }
         })
         .collect();
-    let length = rows.last().unwrap().centre;
-    (rows[..rows.len() - 1].to_vec(), length)
+    SegTruth {
+        fps: 120.0,
+        frames: rows.last().unwrap().1[1],
+        transitions,
+    }
+}
+
+/// The committed truth of `86_{trial}`.
+fn segtruth_path(trial: &str) -> std::path::PathBuf {
+    fixture(&format!("cmu86/86_{trial}.segtruth.json"))
+}
+
+fn committed_truth(trial: &str) -> SegTruth {
+    let path = segtruth_path(trial);
+    let text = std::fs::read(&path).unwrap();
+    SegTruth::from_json(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn segtruth_files_are_mocap_txt() {
+    for trial in ["01", "09"] {
+        let made = mocap_txt_truth(trial);
+        made.validate().unwrap();
+        if std::env::var_os("VBHAS_WRITE_SEGTRUTH").is_some() {
+            std::fs::write(segtruth_path(trial), made.to_json().unwrap()).unwrap();
+        }
+        assert_eq!(
+            committed_truth(trial),
+            made,
+            "fixtures/cmu86/86_{trial}.segtruth.json is not mocap.txt's 86 {trial}; \
+             rerun with VBHAS_WRITE_SEGTRUTH=1 after changing the conversion"
+        );
+    }
 }
 
 fn features(trial: &str) -> (Features, usize) {
@@ -98,11 +140,11 @@ fn features(trial: &str) -> (Features, usize) {
     (p45(&m, None).unwrap(), n)
 }
 
-/// One method's result on one trial: (cut frames, matches).
-type Row = (Vec<usize>, Vec<(usize, i64)>);
+/// One method's result on one trial: its cut frames, scored.
+type Row = (Vec<usize>, SegScore);
 
-/// A trial: its number, features and truth windows.
-type Trial = (&'static str, Features, Vec<Window>);
+/// A trial: its number, features and truth.
+type Trial = (&'static str, Features, SegTruth);
 
 /// A method with its parameters, as the table names it.
 struct Variant {
@@ -150,38 +192,37 @@ fn variants() -> Vec<Variant> {
 fn run(trials: &[Trial], v: &Variant) -> Vec<Row> {
     trials
         .iter()
-        .map(|(_, f, windows)| {
+        .map(|(_, f, truth)| {
             let params = SegmentParams {
-                gmm_components: windows.len() + 1,
+                gmm_components: truth.transitions.len() + 1,
                 ..v.params.clone()
             };
             let cuts = segment(f, v.method, &params).unwrap().cut_frames();
-            let m = matches(&cuts, windows);
-            (cuts, m)
+            // mocap.txt's windows are the tolerance already.
+            let score = score_cuts(&cuts, truth, 0);
+            (cuts, score)
         })
         .collect()
 }
 
-/// Both trials' features and truth windows, lengths checked.
+/// Both trials' features and committed truths, lengths checked.
 fn trials() -> Vec<Trial> {
     ["01", "09"]
         .into_iter()
         .map(|trial| {
             let (f, n) = features(trial);
-            let (windows, length) = truth(trial);
-            assert_eq!(n, length, "86_{trial} length");
-            (trial, f, windows)
+            let truth = committed_truth(trial);
+            assert_eq!(n, truth.frames, "86_{trial} length");
+            (trial, f, truth)
         })
         .collect()
 }
 
-/// The tally of one method over both trials.
-fn totals(rows: &[Row], trials: &[Trial]) -> Tally {
-    let mut t = Tally::default();
-    for ((cuts, m), trial) in rows.iter().zip(trials) {
-        t.add(m.len(), cuts.len(), trial.2.len());
-    }
-    t
+/// One method over both trials: (precision, recall, F), 0 where undefined.
+fn totals(rows: &[Row]) -> (f64, f64, f64) {
+    let t = SegSummary::pool(rows.iter().map(|r| &r.1));
+    let rate = |x: Option<f64>| x.unwrap_or(0.0);
+    (rate(t.precision), rate(t.recall), rate(t.f_measure))
 }
 
 #[test]
@@ -190,45 +231,37 @@ fn cmu86_methods_side_by_side() {
     let methods = variants();
     let results: Vec<Vec<Row>> = methods.iter().map(|v| run(&trials, v)).collect();
     eprintln!("trial  method   cuts  correct   P     R     matched cut: frame error (cut − hand cut)   false cuts");
-    for (ti, (trial, _, windows)) in trials.iter().enumerate() {
+    for (ti, (trial, _, _)) in trials.iter().enumerate() {
         for (mi, method) in methods.iter().enumerate() {
-            let (cuts, m) = &results[mi][ti];
-            let matched: Vec<String> = m
+            let (cuts, s) = &results[mi][ti];
+            let matched: Vec<String> = s
+                .per_transition
                 .iter()
-                .map(|&(wi, e)| format!("{}:{e:+}", windows[wi].centre))
+                .filter_map(|t| Some(format!("{}:{:+}", t.centre, t.error_frames?)))
                 .collect();
-            let hits: Vec<i64> = m
-                .iter()
-                .map(|&(wi, e)| windows[wi].centre as i64 + e)
-                .collect();
-            let false_cuts: Vec<usize> = cuts
-                .iter()
-                .copied()
-                .filter(|&c| !hits.contains(&(c as i64)))
-                .collect();
+            let m = &s.summary;
             eprintln!(
-                "86_{trial}  {:7}  {:4}  {:2} of {:2}  {:.2}  {:.2}  {:40}  {false_cuts:?}",
+                "86_{trial}  {:7}  {:4}  {:2} of {:2}  {:.2}  {:.2}  {:40}  {:?}",
                 method.label,
                 cuts.len(),
-                m.len(),
-                windows.len(),
-                m.len() as f64 / cuts.len().max(1) as f64,
-                m.len() as f64 / windows.len() as f64,
+                m.correct,
+                m.transitions,
+                m.precision.unwrap_or(0.0),
+                m.recall.unwrap_or(0.0),
                 matched.join(" "),
+                s.false_cuts,
             );
         }
     }
     let mut f_measures = Vec::new();
     for (mi, method) in methods.iter().enumerate() {
-        let t = totals(&results[mi], &trials);
-        let (p, r, f1) = (t.precision(), t.recall(), t.f_measure());
+        let (p, r, f1) = totals(&results[mi]);
         eprintln!("both   {:7}  P {p:.3}  R {r:.3}  F {f1:.3}", method.label);
         f_measures.push(f1);
     }
     // What the default method measurably does (the floor; the issue's
     // target is asserted by the ignored test below).
-    let t = totals(&results[0], &trials);
-    let (p, r) = (t.precision(), t.recall());
+    let (p, r, _) = totals(&results[0]);
     assert!(r >= 0.8 && p >= 0.7, "iso: precision {p}, recall {r}");
     for (mi, method) in methods.iter().enumerate().skip(1) {
         assert!(
@@ -246,7 +279,6 @@ fn cmu86_methods_side_by_side() {
             see the module comment (cmu86_methods_side_by_side prints the table)"]
 fn cmu86_iso_reaches_the_target() {
     let trials = trials();
-    let t = totals(&run(&trials, &variants()[0]), &trials);
-    let (p, r) = (t.precision(), t.recall());
+    let (p, r, _) = totals(&run(&trials, &variants()[0]));
     assert!(p >= 0.8 && r >= 0.8, "iso: precision {p}, recall {r}");
 }

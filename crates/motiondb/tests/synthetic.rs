@@ -10,9 +10,9 @@
 //! - **Joins**: [`concat_crossfade`] aligns each clip to the previous one
 //!   (root horizontal position and heading) and cross-fades over 0.5 s
 //!   (slerp of every joint's rotation, lerp of the root translation).
-//! - **Truth**: each cross-fade interval, widened by the spec's ±0.25 s
-//!   (30 frames); matching is one to one, greedy by distance to the
-//!   middle of the fade (spec 06 §1.7).
+//! - **Truth**: each cross-fade interval ([`vbhas_motiondb::Concatenation::truth`]), widened
+//!   by the spec's ±0.25 s (30 frames); [`score_cuts`] matches one to one,
+//!   greedy by distance to the middle of the fade (spec 06 §1.7).
 //!
 //! **The pieces** ([`PIECES`]) lie inside the hand-labelled actions of
 //! 86_01 and 86_09 (`fixtures/cmu86/mocap.txt`), trimmed until each is one
@@ -68,15 +68,18 @@
 //! R 0.958 with a median error of 8 frames: it mends one of those misses
 //! and loses other joins of the same jump pieces.
 
-#[path = "common/cuts.rs"]
-mod cuts;
+#[path = "common/cmu86.rs"]
+mod cmu86;
 
-use cuts::{amc, matches, Tally, Window};
+use cmu86::amc;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 use vbhas_motion::Motion;
-use vbhas_motiondb::{concat_crossfade, p45, segment, Features, SegmentMethod, SegmentParams};
+use vbhas_motiondb::{
+    concat_crossfade, p45, score_cuts, segment, Features, SegScore, SegSummary, SegTruth,
+    SegmentMethod, SegmentParams,
+};
 
 /// Cross-fade of a join: 0.5 s (spec 06 §1.9).
 const FADE_S: f64 = 0.5;
@@ -186,11 +189,12 @@ fn committed() -> Manifest {
     serde_json::from_str(&text).unwrap()
 }
 
-/// A sequence built from the manifest: features and truth windows.
+/// A sequence built from the manifest: features, truth and tolerance.
 struct Sequence {
     actions: Vec<String>,
     features: Features,
-    windows: Vec<Window>,
+    truth: SegTruth,
+    tol_frames: usize,
 }
 
 fn sequences(m: &Manifest) -> Vec<Sequence> {
@@ -207,64 +211,56 @@ fn sequences(m: &Manifest) -> Vec<Sequence> {
                 .collect();
             let joined = concat_crossfade(&clips, m.fade_s).unwrap();
             let features = p45(&joined.motion, None).unwrap();
-            let tol = (m.tolerance_s * features.fps).round() as usize;
-            let windows = joined
-                .fades
-                .iter()
-                .map(|r| Window {
-                    start: r.start.saturating_sub(tol),
-                    centre: (r.start + r.end) / 2,
-                    end: r.end - 1 + tol,
-                })
-                .collect();
+            let actions: Vec<String> = seq.iter().map(|p| p.action.clone()).collect();
+            let truth = joined.truth(&actions);
+            let tol_frames = truth.tolerance_frames(m.tolerance_s).unwrap();
             Sequence {
-                actions: seq.iter().map(|p| p.action.clone()).collect(),
+                actions,
                 features,
-                windows,
+                truth,
+                tol_frames,
             }
         })
         .collect()
 }
 
-/// A sequence's cuts and their matches (window, frame error).
-type Scored = (Vec<usize>, Vec<(usize, i64)>);
-
-/// Runs `method` on every sequence, printing the ones it gets wrong; GMM is
-/// told the number of pieces (Barbič et al.'s method needs it).
-fn score(seqs: &[Sequence], method: SegmentMethod, params: &SegmentParams) -> (Tally, Vec<i64>) {
-    let results: Vec<Scored> = seqs
+/// Runs `method` on every sequence, printing the ones it gets wrong, and
+/// pools the scores; GMM is told the number of pieces (Barbič et al.'s
+/// method needs it).
+fn score(seqs: &[Sequence], method: SegmentMethod, params: &SegmentParams) -> SegSummary {
+    let results: Vec<(Vec<usize>, SegScore)> = seqs
         .par_iter()
         .map(|s| {
             let params = SegmentParams {
-                gmm_components: s.windows.len() + 1,
+                gmm_components: s.truth.transitions.len() + 1,
                 ..params.clone()
             };
             let cuts = segment(&s.features, method, &params).unwrap().cut_frames();
-            let m = matches(&cuts, &s.windows);
-            (cuts, m)
+            let score = score_cuts(&cuts, &s.truth, s.tol_frames);
+            (cuts, score)
         })
         .collect();
-    let mut tally = Tally::default();
-    let mut errors = Vec::new();
-    for (i, (s, (cuts, m))) in seqs.iter().zip(results).enumerate() {
-        if m.len() != cuts.len() || m.len() != s.windows.len() {
-            let joins: Vec<usize> = s.windows.iter().map(|w| w.centre).collect();
+    for (i, (s, (cuts, score))) in seqs.iter().zip(&results).enumerate() {
+        let m = &score.summary;
+        if m.correct != m.cuts || m.correct != m.transitions {
+            let joins: Vec<usize> = s.truth.transitions.iter().map(|t| t.centre()).collect();
             eprintln!(
                 "{} sequence {i} {:?}: joins {joins:?} cuts {cuts:?}",
                 method.name(),
                 s.actions
             );
         }
-        errors.extend(m.iter().map(|&(_, e)| e));
-        tally.add(m.len(), cuts.len(), s.windows.len());
     }
-    (tally, errors)
+    SegSummary::pool(results.iter().map(|r| &r.1))
 }
 
-fn median_abs(errors: &[i64]) -> i64 {
-    let mut e: Vec<i64> = errors.iter().map(|e| e.abs()).collect();
-    e.sort();
-    e.get(e.len() / 2).copied().unwrap_or(0)
+/// Precision, recall (0 where undefined) and the median frame error.
+fn rates(t: &SegSummary) -> (f64, f64, f64) {
+    (
+        t.precision.unwrap_or(0.0),
+        t.recall.unwrap_or(0.0),
+        t.median_abs_error_frames.unwrap_or(f64::INFINITY),
+    )
 }
 
 #[test]
@@ -295,29 +291,19 @@ fn manifest_is_the_seeded_draw() {
 fn concatenations_are_cut_at_their_joins() {
     let seqs = sequences(&committed());
     let defaults = SegmentParams::default();
-    let (t, iso) = score(&seqs, SegmentMethod::Iso, &defaults);
-    let (p, r) = (t.precision(), t.recall());
-    let (_, coarse) = score(&seqs, SegmentMethod::Coarse, &defaults);
+    let t = score(&seqs, SegmentMethod::Iso, &defaults);
+    let (p, r, iso_e) = rates(&t);
+    let (_, _, coarse_e) = rates(&score(&seqs, SegmentMethod::Coarse, &defaults));
     let raw = SegmentParams {
         isomap: false,
         ..SegmentParams::default()
     };
-    let (t_raw, no_isomap) = score(&seqs, SegmentMethod::Iso, &raw);
-    let (iso_e, coarse_e, raw_e) = (
-        median_abs(&iso),
-        median_abs(&coarse),
-        median_abs(&no_isomap),
-    );
+    let (raw_p, raw_r, raw_e) = rates(&score(&seqs, SegmentMethod::Iso, &raw));
     eprintln!(
         "synthetic iso: precision {p:.3} ({} of {}), recall {r:.3} ({} of {}); median error \
          {iso_e} frames (coarse alone {coarse_e}, k-means on raw P45 {raw_e}, \
-         which scores P {:.3} R {:.3})",
-        t.correct,
-        t.detected,
-        t.correct,
-        t.truth,
-        t_raw.precision(),
-        t_raw.recall()
+         which scores P {raw_p:.3} R {raw_r:.3})",
+        t.correct, t.cuts, t.correct, t.transitions,
     );
     // Issue 5 item 4 and spec 06 §1.9's pass targets.
     assert!(p >= 0.95 && r >= 0.95, "precision {p}, recall {r}");
@@ -344,21 +330,19 @@ fn all_methods_on_the_concatenations() {
         SegmentMethod::Gmm,
     ];
     let frames: usize = seqs.iter().map(|s| s.features.frames()).sum();
-    let joins: usize = seqs.iter().map(|s| s.windows.len()).sum();
+    let joins: usize = seqs.iter().map(|s| s.truth.transitions.len()).sum();
     eprintln!("{} sequences, {joins} joins, {frames} frames", seqs.len());
     let mut rows = Vec::new();
     for m in methods {
-        let (t, errors) = score(&seqs, m, &SegmentParams::default());
+        let t = score(&seqs, m, &SegmentParams::default());
+        let (p, r, median) = rates(&t);
         rows.push(format!(
-            "{:6}  P {:.3} ({} / {})  R {:.3} ({} / {})  median error {} frames",
+            "{:6}  P {p:.3} ({} / {})  R {r:.3} ({} / {})  median error {median} frames",
             m.name(),
-            t.precision(),
             t.correct,
-            t.detected,
-            t.recall(),
+            t.cuts,
             t.correct,
-            t.truth,
-            median_abs(&errors)
+            t.transitions,
         ));
     }
     for row in rows {
