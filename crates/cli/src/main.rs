@@ -25,6 +25,8 @@ use std::process::ExitCode;
     vbhas eval --truth truth.track2d.json tracked.track2d.json --json\n  \
     vbhas calib detect left*.jpg --board 9x6 --square 30 --unit mm -o views.json\n  \
     vbhas keyframe walk.bvh --ratio 10 -o kf.json && vbhas interp walk.bvh kf.json -o out.bvh\n  \
+    vbhas synth concat --clip walk=a.bvh --clip run=b.bvh -o seq.bvh --truth seq.segtruth.json\n  \
+    vbhas segment seq.bvh -o seq.segments.json && vbhas eval --truth seq.segtruth.json seq.segments.json\n  \
     vbhas index add lib.db clips/*.bvh && vbhas query lib.db probe.bvh -k 10\n  \
     vbhas camera --eye 0,1.2,4 --look-at 0,1,0 -o cam.json && vbhas render walk.bvh --camera cam.json --out frames/\n  \
     vbhas track frames/ --labels frames/truth.track2d.json -o walk.track2d.json\n  \
@@ -52,6 +54,7 @@ enum Command {
     Interp(cmd::interp::Args),
     Segment(cmd::segment::Args),
     Cut(cmd::segment::CutArgs),
+    Synth(cmd::synth::Args),
     Index(cmd::index::Args),
     Query(cmd::index::QueryArgs),
     Camera(cmd::camera::Args),
@@ -73,6 +76,7 @@ fn run(command: Command) -> anyhow::Result<()> {
         Command::Interp(args) => cmd::interp::run(args),
         Command::Segment(args) => cmd::segment::run(args),
         Command::Cut(args) => cmd::segment::run_cut(args),
+        Command::Synth(args) => cmd::synth::run(args),
         Command::Index(args) => cmd::index::run(args),
         Command::Query(args) => cmd::index::run_query(args),
         Command::Camera(args) => cmd::camera::run(args),

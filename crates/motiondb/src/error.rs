@@ -30,6 +30,15 @@ pub enum MotionDbError {
         /// What is wrong.
         message: String,
     },
+    /// One clip of several that an operation joins is wrong (its 0-based
+    /// index in the caller's list, so the caller can name its file).
+    #[error("clip {index}: {inner}")]
+    Clip {
+        /// The clip's index.
+        index: usize,
+        /// What is wrong with it.
+        inner: Box<MotionDbError>,
+    },
     /// An argument or document does not fit the motion.
     #[error("{message}")]
     Invalid {

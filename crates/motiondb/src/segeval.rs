@@ -289,6 +289,10 @@ pub struct SegScore {
     pub per_transition: Vec<TransitionScore>,
     /// Cuts matched to no transition, increasing.
     pub false_cuts: Vec<usize>,
+    /// Mean |cut − centre| of the matched cuts, seconds.
+    pub mean_abs_error_s: Option<f64>,
+    /// Median |cut − centre| of the matched cuts, seconds.
+    pub median_abs_error_s: Option<f64>,
     /// Counts, rates and errors.
     #[serde(flatten)]
     pub summary: SegSummary,
@@ -380,12 +384,16 @@ pub fn score_cuts(cuts: &[usize], truth: &SegTruth, tol_frames: usize) -> SegSco
         .iter()
         .filter_map(|t| t.error_frames)
         .collect();
+    let summary = SegSummary::new(cuts.len(), truth.transitions.len(), &errors);
+    let seconds = |frames: Option<f64>| frames.map(|f| f / truth.fps);
     SegScore {
         tol_frames,
         fps: truth.fps,
-        summary: SegSummary::new(cuts.len(), truth.transitions.len(), &errors),
         per_transition,
         false_cuts,
+        mean_abs_error_s: seconds(summary.mean_abs_error_frames),
+        median_abs_error_s: seconds(summary.median_abs_error_frames),
+        summary,
     }
 }
 
@@ -529,6 +537,7 @@ mod tests {
         assert_eq!(a.errors().collect::<Vec<_>>(), vec![-10, 4, 1]);
         assert_eq!(a.summary.median_abs_error_frames, Some(4.0));
         assert_eq!(a.summary.mean_abs_error_frames, Some(5.0));
+        assert_eq!(a.mean_abs_error_s, Some(5.0 / 120.0));
         assert_eq!(a.summary.precision, Some(0.75));
         let b = score_cuts(&[128], &t, 0);
         let p = SegSummary::pool([&a, &b]);

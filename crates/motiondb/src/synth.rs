@@ -68,8 +68,10 @@ fn heading(q: DQuat) -> f64 {
 /// for the root's translation.
 ///
 /// # Errors
-/// [`MotionDbError::Invalid`] when there are no clips, the skeletons or
-/// frame rates differ, or a clip is not longer than the fade.
+/// [`MotionDbError::Invalid`] when there are no clips or the fade is not a
+/// finite, non-negative time; [`MotionDbError::Clip`] naming the first
+/// clip whose frame rate or skeleton differs from clip 0's or that is not
+/// longer than the fade.
 pub fn concat_crossfade(clips: &[Motion], fade_s: f64) -> Result<Concatenation> {
     let first = clips
         .first()
@@ -82,14 +84,24 @@ pub fn concat_crossfade(clips: &[Motion], fade_s: f64) -> Result<Concatenation> 
     }
     let fade = ((fade_s * fps).round() as usize).max(1);
     for (i, c) in clips.iter().enumerate() {
-        if c.skeleton != first.skeleton || (c.frame_time - first.frame_time).abs() > 1e-12 {
-            return Err(MotionDbError::invalid(format!(
-                "clip {i}: skeleton or frame rate differs from clip 0's"
+        let refuse = |message: String| MotionDbError::Clip {
+            index: i,
+            inner: Box::new(MotionDbError::invalid(message)),
+        };
+        if (c.frame_time - first.frame_time).abs() > 1e-12 {
+            return Err(refuse(format!(
+                "frame rate {:.4} fps differs from clip 0's {fps:.4} fps",
+                c.fps()
             )));
         }
+        if c.skeleton != first.skeleton {
+            return Err(refuse(
+                "skeleton differs from clip 0's (joints, offsets or channels)".into(),
+            ));
+        }
         if c.frames() <= fade {
-            return Err(MotionDbError::invalid(format!(
-                "clip {i}: {} frames, not longer than the {fade}-frame cross-fade",
+            return Err(refuse(format!(
+                "{} frames, not longer than the {fade}-frame cross-fade",
                 c.frames()
             )));
         }
@@ -214,6 +226,15 @@ mod tests {
         assert!(e.to_string().contains("clip 1: 60 frames"), "{e}");
         let mut slow = chain(200, 0.0, 0.0, 0.0);
         slow.frame_time = 1.0 / 60.0;
-        assert!(concat_crossfade(&[a, slow], 0.5).is_err());
+        let e = concat_crossfade(&[a.clone(), slow], 0.5).unwrap_err();
+        assert!(matches!(e, MotionDbError::Clip { index: 1, .. }), "{e}");
+        assert!(
+            e.to_string().contains("frame rate 60.0000 fps differs"),
+            "{e}"
+        );
+        let mut other = chain(200, 0.0, 0.0, 0.0);
+        other.skeleton = vbhas16_skeleton(1.6, Unit::M).unwrap();
+        let e = concat_crossfade(&[a, other], 0.5).unwrap_err();
+        assert!(e.to_string().contains("clip 1: skeleton differs"), "{e}");
     }
 }

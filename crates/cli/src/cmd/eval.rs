@@ -1,8 +1,9 @@
 //! `vbhas eval`: the quality numbers of a result against an exact truth
 //! (DESIGN §6, issue 3 item 3), as a table or, with `--json`, an object
-//! scripts gate on. The numbers and their definitions are `vbhas_eval`'s.
+//! scripts gate on. The numbers and their definitions are `vbhas_eval`'s,
+//! and for segmentations `vbhas_motiondb`'s ([`score_cuts`], spec 06 §1.7).
 
-use super::FrameRange;
+use super::{FrameRange, Span};
 use crate::cmd::usage;
 use crate::io::{has_extension, read_file};
 use anyhow::Context;
@@ -17,6 +18,10 @@ use vbhas_eval::{
 };
 use vbhas_motion::camera::{Camera, CameraDocument, RigDocument};
 use vbhas_motion::{parse_bvh, BvhReadOptions, Motion, MotionError, Points3d, Track2d};
+use vbhas_motiondb::{score_cuts, SegScore, SegTruth, Segmentation};
+
+/// A cut within this of a transition counts (spec 06 §1.9: ±0.25 s).
+const DEFAULT_TOL_S: f64 = 0.25;
 
 /// Compare a result with the exact truth of a scene.
 ///
@@ -27,20 +32,28 @@ use vbhas_motion::{parse_bvh, BvhReadOptions, Motion, MotionError, Points3d, Tra
 /// joints); BVH against BVH adds rotation errors and foot sliding; a camera
 /// against a truth camera or rig (focal length, principal point, rotation,
 /// centre) and, given the truth's points3d and track2d, the reprojection
-/// RMS. Give --truth once per truth file a comparison needs.
+/// RMS; a segments result against a segtruth (per transition the matched
+/// cut and its frame error, false cuts, precision, recall, F). Give --truth
+/// once per truth file a comparison needs.
 #[derive(clap::Args)]
 #[command(after_help = "Examples:\n  \
     vbhas eval --truth out/truth.track2d.json tracked.track2d.json\n  \
     vbhas eval --truth out/truth.points3d.json recon.points3d.json --json | jq .mpjpe_mm\n  \
     vbhas eval --truth walk.bvh recon.bvh --frames 0:120\n  \
     vbhas eval --truth out/cam0.json --truth out/truth.points3d.json \
-    --truth out/truth.track2d.json calibrated.json --json")]
+    --truth out/truth.track2d.json calibrated.json --json\n  \
+    vbhas synth concat --clip walk=a.bvh --clip run=b.bvh -o seq.bvh --truth seq.segtruth.json \
+    && vbhas segment seq.bvh -o seq.segments.json \
+    && vbhas eval --truth seq.segtruth.json seq.segments.json\n  \
+    vbhas eval --truth fixtures/cmu86/86_09.segtruth.json segments.json --tol 0")]
 pub struct Args {
-    /// The result: track2d, points3d, camera (JSON) or BVH; `-` reads stdin.
+    /// The result: track2d, points3d, camera, segments (JSON) or BVH; `-`
+    /// reads stdin.
     #[arg(value_name = "RESULT")]
     pub result: PathBuf,
-    /// A truth file (track2d, points3d, camera, rig or BVH); repeat for
-    /// camera results (a truth camera or rig, and/or points3d + track2d).
+    /// A truth file (track2d, points3d, camera, rig, segtruth or BVH);
+    /// repeat for camera results (a truth camera or rig, and/or points3d +
+    /// track2d).
     #[arg(long, value_name = "TRUTH", required = true)]
     pub truth: Vec<PathBuf>,
     /// Only this camera of a track2d or rig (by name).
@@ -58,6 +71,11 @@ pub struct Args {
     /// tracker can see).
     #[arg(long)]
     pub visible_only: bool,
+    /// Segments: a cut counts within this of a transition, in seconds (0.25,
+    /// 0.25s) or frames (30f) at the truth's rate [default: 0.25s]; 0 for
+    /// truths whose transitions are their tolerance (CMU 86's windows).
+    #[arg(long, value_name = "TIME")]
+    pub tol: Option<Span>,
     /// Print a JSON object (summary fields at the top level) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -70,6 +88,8 @@ enum Doc {
     Camera(Camera),
     Rig(Vec<(String, Camera)>),
     Motion(Box<Motion>),
+    Segments(Box<Segmentation>),
+    SegTruth(SegTruth),
 }
 
 impl Doc {
@@ -80,6 +100,8 @@ impl Doc {
             Doc::Camera(_) => "camera",
             Doc::Rig(_) => "rig",
             Doc::Motion(_) => "BVH motion",
+            Doc::Segments(_) => "segments",
+            Doc::SegTruth(_) => "segtruth",
         }
     }
 }
@@ -136,9 +158,15 @@ fn load(path: &Path) -> anyhow::Result<Named> {
                 let cams = rig.cameras().map_err(in_file)?;
                 Doc::Rig(cams.into_iter().map(|(n, c)| (n.to_string(), c)).collect())
             }
+            Some("segments") => Doc::Segments(Box::new(
+                Segmentation::from_json(&bytes).with_context(|| name.display().to_string())?,
+            )),
+            Some("segtruth") => Doc::SegTruth(
+                SegTruth::from_json(&bytes).with_context(|| name.display().to_string())?,
+            ),
             Some(other) => anyhow::bail!(
                 "{}: cannot evaluate a {other} document; expected track2d, points3d, camera, \
-                 rig or BVH",
+                 rig, segments, segtruth or BVH",
                 name.display()
             ),
             None => anyhow::bail!(
@@ -165,6 +193,8 @@ struct Outcome {
     motion: Option<MotionReport>,
     camera: Option<CameraErrors>,
     reproj: Option<Reprojection>,
+    /// The segmentation method and its score.
+    segments: Option<(&'static str, SegScore)>,
 }
 
 /// Runs `vbhas eval`.
@@ -207,7 +237,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         motion: None,
         camera: None,
         reproj: None,
+        segments: None,
     };
+    if args.tol.is_some() && !matches!(result.doc, Doc::Segments(_)) {
+        return Err(usage("--tol applies to segments results"));
+    }
     match &result.doc {
         Doc::Track(r) => {
             let (t, truth) = truths
@@ -291,6 +325,43 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "{}: a rig result: evaluate one camera document at a time",
             result.path.display()
         ),
+        Doc::Segments(s) => {
+            if args.camera.is_some() || args.frames.is_some() || args.visible_only {
+                return Err(usage(
+                    "--camera, --frames and --visible-only do not apply to segments results",
+                ));
+            }
+            let (t, truth) = truths
+                .iter()
+                .find_map(|t| match &t.doc {
+                    Doc::SegTruth(x) => Some((t, x)),
+                    _ => None,
+                })
+                .ok_or_else(|| refuse("segtruth"))?;
+            if s.frames != truth.frames || (s.fps - truth.fps).abs() > 1e-6 * truth.fps {
+                anyhow::bail!(
+                    "{}: segments of {} frames at {} fps do not fit the truth {} ({} frames at \
+                     {} fps)",
+                    result.path.display(),
+                    s.frames,
+                    s.fps,
+                    t.path.display(),
+                    truth.frames,
+                    truth.fps
+                );
+            }
+            let tol = args.tol.map_or(DEFAULT_TOL_S, |tol| tol.seconds(truth.fps));
+            let tol_frames = truth.tolerance_frames(tol).with_context(|| context(t))?;
+            out.segments = Some((
+                s.method.name(),
+                score_cuts(&s.cut_frames(), truth, tol_frames),
+            ));
+        }
+        Doc::SegTruth(_) => anyhow::bail!(
+            "{}: a segtruth is a truth: give it with --truth, and a segments document as the \
+             result",
+            result.path.display()
+        ),
     }
     let text = if args.json {
         let mut s = serde_json::to_string_pretty(&json_report(&result, &truths, &out)?)?;
@@ -337,6 +408,7 @@ fn merge(map: &mut Map<String, Value>, value: &impl Serialize) -> anyhow::Result
 fn json_report(result: &Named, truths: &[Named], out: &Outcome) -> anyhow::Result<Value> {
     let mut map = Map::new();
     let kind = match (&out.r2d, &out.r3d, &out.motion) {
+        _ if out.segments.is_some() => "segments",
         (Some(_), _, _) => "2d",
         (_, Some(_), Some(_)) => "motion",
         (_, Some(_), None) => "3d",
@@ -370,6 +442,10 @@ fn json_report(result: &Named, truths: &[Named], out: &Outcome) -> anyhow::Resul
     }
     if let Some(r) = &out.reproj {
         merge(&mut map, r)?;
+    }
+    if let Some((method, score)) = &out.segments {
+        map.insert("method".into(), Value::from(*method));
+        merge(&mut map, score)?;
     }
     Ok(Value::Object(map))
 }
@@ -505,5 +581,71 @@ fn table(result: &Named, out: &Outcome) -> String {
             r.behind
         );
     }
+    if let Some((method, score)) = &out.segments {
+        segments_table(&mut s, method, score);
+    }
     s
+}
+
+/// The segments part of the table: one row per transition, then the false
+/// cuts and the summary.
+fn segments_table(s: &mut String, method: &str, score: &SegScore) {
+    let m = &score.summary;
+    let _ = writeln!(
+        s,
+        "segments ({method}) against {} transitions, tolerance ±{} frames ({:.3} s at {} fps)",
+        m.transitions,
+        score.tol_frames,
+        score.tol_frames as f64 / score.fps,
+        score.fps
+    );
+    let _ = writeln!(
+        s,
+        "{:>3}  {:<28} {:>14} {:>14} {:>7} {:>7} {:>7}",
+        "#", "from → to", "transition", "window", "centre", "cut", "error"
+    );
+    for (i, t) in score.per_transition.iter().enumerate() {
+        let labels = format!(
+            "{} → {}",
+            t.from.as_deref().unwrap_or("-"),
+            t.to.as_deref().unwrap_or("-")
+        );
+        let _ = writeln!(
+            s,
+            "{i:>3}  {labels:<28} {:>14} {:>14} {:>7} {:>7} {:>7}",
+            format!("[{}, {})", t.start, t.end),
+            format!("[{}, {})", t.window[0], t.window[1]),
+            t.centre,
+            t.cut.map_or("-".into(), |c| c.to_string()),
+            t.error_frames.map_or("-".into(), |e| format!("{e:+}")),
+        );
+    }
+    let false_cuts: Vec<String> = score.false_cuts.iter().map(|c| c.to_string()).collect();
+    let _ = writeln!(
+        s,
+        "false cuts: {}",
+        if false_cuts.is_empty() {
+            "none".into()
+        } else {
+            false_cuts.join(" ")
+        }
+    );
+    let _ = writeln!(
+        s,
+        "cuts {}, correct {}, transitions {}: precision {}, recall {}, F {}",
+        m.cuts,
+        m.correct,
+        m.transitions,
+        num(m.precision, 3),
+        num(m.recall, 3),
+        num(m.f_measure, 3)
+    );
+    let _ = writeln!(
+        s,
+        "|error| mean {} frames ({} s), median {} frames ({} s)",
+        num(m.mean_abs_error_frames, 2),
+        num(score.mean_abs_error_s, 3),
+        num(m.median_abs_error_frames, 2),
+        num(score.median_abs_error_s, 3)
+    );
 }

@@ -16,6 +16,7 @@ pub mod overlay;
 pub mod recon;
 pub mod render;
 pub mod segment;
+pub mod synth;
 pub mod track;
 
 use crate::io::{Input, MotionSource};
@@ -118,6 +119,52 @@ pub fn parse_fps(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A span of time as spec 06 §0.1 takes it: seconds (`0.25`, `0.25s`) or
+/// frames (`30f`), which become each other at a motion's rate as
+/// `round(seconds × fps)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Span {
+    /// Seconds.
+    Seconds(f64),
+    /// Frames.
+    Frames(usize),
+}
+
+impl Span {
+    /// In seconds at `fps`.
+    pub fn seconds(self, fps: f64) -> f64 {
+        match self {
+            Span::Seconds(s) => s,
+            Span::Frames(f) => f as f64 / fps,
+        }
+    }
+}
+
+impl std::str::FromStr for Span {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || format!("expected seconds (0.25, 0.25s) or frames (30f), found '{s}'");
+        let t = s.trim();
+        if let Some(f) = t.strip_suffix('f') {
+            return f.trim().parse().map(Span::Frames).map_err(|_| bad());
+        }
+        match t.strip_suffix('s').unwrap_or(t).trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v >= 0.0 => Ok(Span::Seconds(v)),
+            _ => Err(bad()),
+        }
+    }
+}
+
+impl fmt::Display for Span {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Span::Seconds(s) => write!(f, "{s}s"),
+            Span::Frames(n) => write!(f, "{n}f"),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -145,6 +192,19 @@ mod tests {
         assert_eq!(r("5:3").unwrap().resolve(100), (5, 3));
         for bad in ["5", "a:b", "-1:3", "1:2:3", ""] {
             assert!(r(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn spans_parse_in_seconds_or_frames() {
+        let p = |s: &str| s.parse::<Span>();
+        assert_eq!(p("0.25"), Ok(Span::Seconds(0.25)));
+        assert_eq!(p("0.5s"), Ok(Span::Seconds(0.5)));
+        assert_eq!(p("30f"), Ok(Span::Frames(30)));
+        assert_eq!(p("0"), Ok(Span::Seconds(0.0)));
+        assert_eq!(p("30f").unwrap().seconds(120.0), 0.25);
+        for bad in ["", "s", "f", "-1", "-2f", "nan", "inf", "1.5f", "2m"] {
+            assert!(p(bad).is_err(), "{bad}");
         }
     }
 }
