@@ -12,7 +12,7 @@ use glam::{DMat3, DVec3};
 use predicates::prelude::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
-use util::{fixture, motion, scratch, stdout_of, vbhas};
+use util::{eval_json, fixture, motion, scratch, vbhas};
 use vbhas_eval::{track2d_from_points3d, Joints3d};
 use vbhas_motion::camera::CameraDocument;
 use vbhas_motion::{bvh_bytes, Points3d, Points3dFrame, Track2d};
@@ -85,22 +85,6 @@ fn scene(dir: &Path) -> Scene {
     std::fs::write(&s.track_path, s.track.to_json().unwrap()).unwrap();
     std::fs::write(&s.camera_path, s.camera.to_json().unwrap()).unwrap();
     s
-}
-
-/// `vbhas eval --json` with these truths, which must succeed.
-fn eval_json(truths: &[&Path], result: &Path, extra: &[&str]) -> Value {
-    let mut cmd = vbhas();
-    cmd.arg("eval").arg("--json");
-    for t in truths {
-        cmd.arg("--truth").arg(t);
-    }
-    let out = cmd.args(extra).arg(result).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(&stdout_of(&out)).unwrap()
 }
 
 fn f(v: &Value, key: &str) -> f64 {
@@ -337,8 +321,8 @@ fn eval_refuses_mismatched_documents() {
     );
     // Not something eval reads.
     let junk = dir.path().join("junk.json");
-    std::fs::write(&junk, r#"{"vbhas": "segments", "version": 1}"#).unwrap();
-    fails(&s.track_path, &junk, "cannot evaluate a segments document");
+    std::fs::write(&junk, r#"{"vbhas": "keyframes", "version": 1}"#).unwrap();
+    fails(&s.track_path, &junk, "cannot evaluate a keyframes document");
     fails(
         &s.track_path,
         &dir.path().join("missing.json"),

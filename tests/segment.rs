@@ -9,7 +9,7 @@ mod util;
 use predicates::prelude::*;
 use serde_json::Value;
 use std::path::Path;
-use util::{fixture, scratch, vbhas};
+use util::{eval_json, fixture, scratch, vbhas};
 use vbhas_motion::{read_bvh, BvhReadOptions};
 use vbhas_motiondb::{SegTruth, Segmentation, Transition};
 
@@ -192,25 +192,6 @@ fn concat_86(dir: &Path, clips: &[&str]) -> (std::path::PathBuf, std::path::Path
     (seq, truth)
 }
 
-/// `vbhas eval --json --truth TRUTH RESULT EXTRA…`, which must succeed.
-fn eval_json(truth: &Path, result: &Path, extra: &[&str]) -> Value {
-    let out = vbhas()
-        .arg("eval")
-        .arg("--truth")
-        .arg(truth)
-        .arg(result)
-        .args(extra)
-        .arg("--json")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
 #[test]
 fn synth_concat_segment_eval_scores_an_easy_sequence_perfectly() {
     // Three single-behaviour pieces of subject 86 (the synthetic
@@ -255,7 +236,7 @@ fn synth_concat_segment_eval_scores_an_easy_sequence_perfectly() {
         .arg(&segments)
         .assert()
         .success();
-    let r = eval_json(&truth, &segments, &[]);
+    let r = eval_json(&[&truth], &segments, &[]);
     assert_eq!(r["eval"], "segments");
     assert_eq!(r["tol_frames"], 30, "the default ±0.25 s at 120 fps");
     assert_eq!(
@@ -293,7 +274,7 @@ fn synth_concat_segment_eval_scores_an_easy_sequence_perfectly() {
         "{table}"
     );
     // A tolerance in frames: 0f keeps only the fades themselves.
-    let strict = eval_json(&truth, &segments, &["--tol", "0f"]);
+    let strict = eval_json(&[&truth], &segments, &["--tol", "0f"]);
     assert_eq!(strict["tol_frames"], 0);
     assert_eq!(
         strict["per_transition"][0]["window"],
@@ -308,7 +289,11 @@ fn eval_of_cmu86_against_its_segtruth_gives_the_test_counts() {
     // two false cuts (crates/motiondb/tests/cmu86.rs prints the same).
     let dir = scratch();
     let seg = segment_86_09(dir.path());
-    let r = eval_json(&fixture("cmu86/86_09.segtruth.json"), &seg, &["--tol", "0"]);
+    let r = eval_json(
+        &[&fixture("cmu86/86_09.segtruth.json")],
+        &seg,
+        &["--tol", "0"],
+    );
     assert_eq!(r["method"], "iso");
     assert_eq!(
         (

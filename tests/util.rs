@@ -32,6 +32,24 @@ pub fn stdout_of(out: &std::process::Output) -> String {
     String::from_utf8(out.stdout.clone()).expect("stdout is UTF-8")
 }
 
+/// `vbhas eval --json` of `result` against these truths with `extra`
+/// flags, which must succeed: the report.
+#[allow(dead_code)] // Only the eval and segment tests use it.
+pub fn eval_json(truths: &[&Path], result: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut cmd = vbhas();
+    cmd.arg("eval").arg("--json");
+    for t in truths {
+        cmd.arg("--truth").arg(t);
+    }
+    let out = cmd.args(extra).arg(result).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&stdout_of(&out)).unwrap()
+}
+
 /// Parses CSV text with a header into (header, rows of numbers).
 pub fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<f64>>) {
     let mut lines = text.lines();

@@ -13,6 +13,9 @@ use vbhas_motiondb::{concat_crossfade, MotionDbError};
 
 /// Make motions with a known truth.
 #[derive(clap::Args)]
+#[command(after_help = "Examples:\n  \
+    vbhas synth concat --clip walk=a.bvh --clip run=b.bvh -o seq.bvh --truth seq.segtruth.json \
+    && vbhas segment seq.bvh | vbhas eval --truth seq.segtruth.json -")]
 pub struct Args {
     #[command(subcommand)]
     pub command: Command,
