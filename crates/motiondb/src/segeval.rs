@@ -59,7 +59,10 @@ impl Transition {
     /// the range, `(start + end) / 2` rounded down (the middle frame of a
     /// cross-fade).
     pub fn centre(&self) -> usize {
-        self.cut.unwrap_or((self.start + self.end) / 2)
+        // Not (start + end) / 2: the same frame, without overflow on
+        // absurd frame numbers from a file.
+        self.cut
+            .unwrap_or(self.start + self.end.saturating_sub(self.start) / 2)
     }
 }
 
@@ -244,13 +247,14 @@ impl SegSummary {
         };
         let mut abs: Vec<u64> = errors.iter().map(|e| e.unsigned_abs()).collect();
         abs.sort_unstable();
-        let mean = (correct > 0).then(|| abs.iter().sum::<u64>() as f64 / correct as f64);
+        let mean =
+            (correct > 0).then(|| abs.iter().map(|&e| e as f64).sum::<f64>() / correct as f64);
         let median = (correct > 0).then(|| {
             let m = correct / 2;
             if correct % 2 == 1 {
                 abs[m] as f64
             } else {
-                (abs[m - 1] + abs[m]) as f64 / 2.0
+                (abs[m - 1] as f64 + abs[m] as f64) / 2.0
             }
         });
         SegSummary {
@@ -370,7 +374,7 @@ pub fn score_cuts(cuts: &[usize], truth: &SegTruth, tol_frames: usize) -> SegSco
             from: t.from.clone(),
             to: t.to.clone(),
             cut,
-            error_frames: cut.map(|c| c as i64 - t.centre() as i64),
+            error_frames: cut.map(|c| signed_difference(c, t.centre())),
         })
         .collect();
     let mut false_cuts: Vec<usize> = cuts
@@ -394,6 +398,17 @@ pub fn score_cuts(cuts: &[usize], truth: &SegTruth, tol_frames: usize) -> SegSco
         mean_abs_error_s: seconds(summary.mean_abs_error_frames),
         median_abs_error_s: seconds(summary.median_abs_error_frames),
         summary,
+    }
+}
+
+/// `a − b` as a signed number of frames, saturating (frame numbers past
+/// `i64::MAX` only come from broken files, and must not panic).
+fn signed_difference(a: usize, b: usize) -> i64 {
+    let magnitude = i64::try_from(a.abs_diff(b)).unwrap_or(i64::MAX);
+    if a >= b {
+        magnitude
+    } else {
+        -magnitude
     }
 }
 
@@ -627,6 +642,23 @@ mod tests {
                 .to_string();
             assert!(e.contains(want), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn absurd_frame_numbers_do_not_overflow() {
+        let big = usize::MAX;
+        let t = SegTruth {
+            fps: 120.0,
+            frames: big,
+            transitions: vec![Transition::new(big - 10, big)],
+        };
+        t.validate().unwrap();
+        assert_eq!(t.transitions[0].centre(), big - 5);
+        let s = score_cuts(&[big - 1, 3], &t, usize::MAX);
+        assert_eq!(s.per_transition[0].error_frames, Some(4));
+        assert_eq!(s.per_transition[0].window, [0, big]);
+        assert_eq!(signed_difference(0, big), -i64::MAX);
+        assert_eq!(signed_difference(big, 0), i64::MAX);
     }
 
     #[test]
