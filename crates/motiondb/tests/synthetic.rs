@@ -42,13 +42,13 @@
 //! Measured (debug build, all 50 sequences, 213 joins, 112,033 frames;
 //! [`all_methods_on_the_concatenations`] with `--ignored --nocapture`):
 //!
-//! | method | P | R | median error of matched cuts (frames) |
+//! | method | P | R | median absolute error of matched cuts (frames; an even count takes the mean of the middle two) |
 //! |---|---|---|---|
 //! | iso (default) | 0.981 (209 / 213) | 0.981 (209 / 213) | 12 |
 //! | coarse | 1.000 (213 / 213) | 1.000 (213 / 213) | 17 |
-//! | pca | 0.867 (124 / 143) | 0.582 (124 / 213) | 19 |
+//! | pca | 0.867 (124 / 143) | 0.582 (124 / 213) | 18.5 |
 //! | ppca | 0.755 (160 / 212) | 0.751 (160 / 213) | 22 |
-//! | gmm (told K) | 0.715 (118 / 165) | 0.554 (118 / 213) | 20 |
+//! | gmm (told K) | 0.715 (118 / 165) | 0.554 (118 / 213) | 19.5 |
 //! | iso `--no-isomap` (k-means on raw P45; printed by [`concatenations_are_cut_at_their_joins`]) | 0.952 | 0.925 | 12 |
 //!
 //! A cross-fade takes the pose from one behaviour to the next within 0.5 s,
