@@ -9,7 +9,9 @@
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N]
-//! [--rigid-iterations N] [--limit W] [--flip]`.
+//! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--noise-only]`
+//! (`--noise-only`: only the 2 px noise case with the true skeleton and
+//! camera, only the `sequence` solver, for slow options).
 
 use glam::DVec3;
 use std::path::PathBuf;
@@ -75,6 +77,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(a) = get("--limit") {
         params.joint_limit_weight = a.parse()?;
     }
+    if let Some(a) = get("--prior") {
+        params.prior_weight = a.parse()?;
+    }
     let name = clip
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
@@ -130,13 +135,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rigid: false,
         ..params.clone()
     };
+    let noise_only = args.iter().any(|a| a == "--noise-only");
     for (label, track, model, skeleton, view) in cases {
+        if noise_only && !label.starts_with("2 px noise, true") {
+            continue;
+        }
         let obs = observations(track, None, view)?;
         for (solver, name, p) in [
             (Solver::Book, "book", &params),
             (Solver::Sequence, "seq-soft", &soft),
             (Solver::Sequence, "sequence", &params),
         ] {
+            if noise_only && name != "sequence" {
+                continue;
+            }
             let t0 = std::time::Instant::now();
             let rec = reconstruct(solver, &obs, view, model, None, p)?;
             let secs = t0.elapsed().as_secs_f64();

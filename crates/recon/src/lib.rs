@@ -72,6 +72,7 @@ mod key_depths;
 mod model;
 mod multiview;
 mod observe;
+pub mod prior;
 mod ray_sphere;
 mod rigid;
 mod sequence;

@@ -31,6 +31,7 @@ use crate::banded::BandSolver;
 use crate::key_depths::key_depths;
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
+use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_PREFIXES};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::solve::{
     key_candidates, link, reprojection_rms_px, Choice, Cue, Decision, KeyFrame, ReconLog,
@@ -42,20 +43,34 @@ use rayon::prelude::*;
 
 /// The joints lifted together, each from a neighbour placed before it
 /// (the book's [`SOLVE_ORDER`], grouped): their roots' combinations are
-/// one candidate set, so that a rule on a child (the knee's hinge) or a
-/// rigid distance (the pelvis) can decide its parent's root.
-const GROUPS: [&[(usize, usize)]; 6] = [
-    &[(j::NECK, j::CHEST), (j::HEAD, j::NECK)],
-    &[(j::L_ELBOW, j::L_SHOULDER), (j::L_WRIST, j::L_ELBOW)],
-    &[(j::R_ELBOW, j::R_SHOULDER), (j::R_WRIST, j::R_ELBOW)],
+/// one candidate set, so that a rule on a child (the knee's hinge), a
+/// rigid distance (the pelvis) or the pose prior (both arms or both legs
+/// at once, which a depth mirror of one breaks) can decide its parent's
+/// root. Their order is the pose prior's ([`PRIOR_PREFIXES`]).
+const GROUPS: [&[(usize, usize)]; 4] = [
     &[
         (j::ROOT, j::CHEST),
         (j::L_HIP, j::ROOT),
         (j::R_HIP, j::ROOT),
     ],
-    &[(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)],
-    &[(j::R_KNEE, j::R_HIP), (j::R_ANKLE, j::R_KNEE)],
+    &[(j::NECK, j::CHEST), (j::HEAD, j::NECK)],
+    &[
+        (j::L_ELBOW, j::L_SHOULDER),
+        (j::L_WRIST, j::L_ELBOW),
+        (j::R_ELBOW, j::R_SHOULDER),
+        (j::R_WRIST, j::R_ELBOW),
+    ],
+    &[
+        (j::L_KNEE, j::L_HIP),
+        (j::L_ANKLE, j::L_KNEE),
+        (j::R_KNEE, j::R_HIP),
+        (j::R_ANKLE, j::R_KNEE),
+    ],
 ];
+
+/// The index in [`GROUPS`] of the pelvis, which the key triangle's
+/// choice also weighs when the prior is on.
+const PELVIS_GROUP: usize = 0;
 
 /// Whether `joint` is placed when the `bit`-th member of `group` is: a key
 /// joint, a joint of an earlier group, or an earlier member.
@@ -237,16 +252,43 @@ pub fn reconstruct_sequence(
     // time (noise flips choices made on single frames). The one whose
     // lifted sequence fits the track as given at lower cost is refined.
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
-    // The two are independent: one core each.
-    let (a, b) = rayon::join(
-        || lift(raw, raw, view, model, params),
-        || lift(&smooth(raw), raw, view, model, params),
-    );
-    let (a, b) = (a?, b?);
-    let mut rec = if b.1 < a.1 { b.0 } else { a.0 };
-    // 3. Refinement of the whole sequence.
+    let smoothed = smooth(raw);
+    // Steps 1–3 with these parameters' root choices: the refined result
+    // and its cost.
+    let choose = |p: &ReconParams| -> Result<(Reconstruction, f64)> {
+        // The two are independent: one core each.
+        let (a, b) = rayon::join(
+            || lift(raw, raw, view, model, p),
+            || lift(&smoothed, raw, view, model, p),
+        );
+        let (a, b) = (a?, b?);
+        let mut rec = if b.1 < a.1 { b.0 } else { a.0 };
+        let c = refine(raw, model, params, sigma_acc, &mut rec.camera_points);
+        Ok((rec, c))
+    };
+    // The pose prior proposes root choices, the data decide: the lifts
+    // with the prior and without are both refined, and the one of lower
+    // cost (reprojection, bones, acceleration; no prior) is kept. On exact
+    // 2D the plain lift is exact and a run on a wrong branch costs its
+    // kinks at the crossings, so a prior that prefers a mirror of a pose
+    // it never saw cannot spoil it; with noise the prior's lift often
+    // lands in a basin of lower cost (`crates/recon/README.md`).
+    let mut rec = if params.prior_weight > 0.0 {
+        let plain = ReconParams {
+            prior_weight: 0.0,
+            ..params.clone()
+        };
+        let (a, b) = rayon::join(|| choose(params), || choose(&plain));
+        let (a, b) = (a?, b?);
+        if a.1 <= b.1 {
+            a.0
+        } else {
+            b.0
+        }
+    } else {
+        choose(params)?.0
+    };
     let refine_all = |pts: &mut [[DVec3; 16]]| refine(raw, model, params, sigma_acc, pts);
-    refine_all(&mut rec.camera_points);
     // 3b. Each limb's other branch between its crossings.
     if params.flip_search && flip_search(raw, model, params, sigma_acc, &mut rec.camera_points) {
         refine_all(&mut rec.camera_points);
@@ -320,7 +362,11 @@ fn lift(
         .iter()
         .map(|c| (0..c.len()).map(|i| 1e-6 * i as f64).collect())
         .collect();
-    let key_path = viterbi(&key, &unary, sigma_acc);
+    let marginals = prior_marginals(params);
+    let key_path = match &marginals {
+        Some(m) => key_path_with_pelvis(obs, model, params, sigma_acc, m, &key, &unary),
+        None => viterbi(&key, &unary, sigma_acc),
+    };
     let mut pts = vec![[DVec3::ZERO; 16]; n];
     let mut key_frames = Vec::with_capacity(n);
     for k in 0..n {
@@ -337,7 +383,15 @@ fn lift(
 
     // 2. The other joints in groups, by Viterbi.
     let mut decisions = Vec::new();
-    lift_groups(obs, model, params, sigma_acc, &mut pts, &mut decisions);
+    lift_groups(
+        obs,
+        model,
+        params,
+        sigma_acc,
+        marginals.as_deref(),
+        &mut pts,
+        &mut decisions,
+    );
 
     let cost = cost(raw, model, &Weights::new(raw, params, sigma_acc), &pts);
     let confidence = raw.weight.clone();
@@ -358,6 +412,61 @@ fn lift(
     ))
 }
 
+/// The prior's marginal over the groups placed once each group of
+/// [`GROUPS`] is, when the prior is on.
+fn prior_marginals(params: &ReconParams) -> Option<Vec<Marginal>> {
+    (params.prior_weight > 0.0)
+        .then(PosePrior::shipped)
+        .and_then(|p| p.ok())
+        .map(|p| PRIOR_PREFIXES.iter().map(|&d| p.marginal(d)).collect())
+}
+
+/// Step 1 with the prior: the key triangle's P3P twins share their
+/// pixels and side lengths, and the smoothness alone picks the wrong one
+/// in runs when the 2D is noisy; the spine and hips hanging from each
+/// tell them apart (a trunk bent back past what people do). So every
+/// (key candidate, pelvis combination) is a state, the pelvis paying its
+/// unary of step 2 with the prior, and the Viterbi pass runs on the six
+/// trunk joints; the key path is returned, and the pelvis is chosen
+/// again with the rest in step 2.
+fn key_path_with_pelvis(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    marginals: &[Marginal],
+    key: &[Vec<Vec<DVec3>>],
+    key_unary: &[Vec<f64>],
+) -> Vec<usize> {
+    let group = GROUPS[PELVIS_GROUP];
+    let combos = 1usize << group.len();
+    let mut cands = Vec::with_capacity(key.len());
+    let mut unary = Vec::with_capacity(key.len());
+    for (k, tris) in key.iter().enumerate() {
+        let mut ck = Vec::with_capacity(tris.len() * combos);
+        let mut uk = Vec::with_capacity(tris.len() * combos);
+        for (tri, u0) in tris.iter().zip(&key_unary[k]) {
+            let mut p = [DVec3::ZERO; 16];
+            for (&jk, x) in KEY_JOINTS.iter().zip(tri) {
+                p[jk] = *x;
+            }
+            let m = Some(&marginals[PELVIS_GROUP]);
+            let g = group_candidates(obs, model, params, sigma_acc, m, k, group, &p);
+            for (pose, u) in g.poses.iter().zip(&g.unary) {
+                let joints = KEY_JOINTS.iter().chain(group.iter().map(|(c, _)| c));
+                ck.push(joints.map(|&jn| pose[jn]).collect());
+                uk.push(u0 + u);
+            }
+        }
+        cands.push(ck);
+        unary.push(uk);
+    }
+    viterbi(&cands, &unary, sigma_acc)
+        .into_iter()
+        .map(|s| s / combos)
+        .collect()
+}
+
 /// Step 2: the joints of [`GROUPS`] from their placed neighbours in `pts`,
 /// every combination of a group's roots a candidate, by Viterbi; decisions
 /// are pushed.
@@ -366,83 +475,28 @@ fn lift_groups(
     model: &BodyModel,
     params: &ReconParams,
     sigma_acc: f64,
+    marginals: Option<&[Marginal]>,
     pts: &mut [[DVec3; 16]],
     decisions: &mut Vec<Decision>,
 ) {
     let n = pts.len();
-    let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
     // 2. The other joints in groups (head, arms, pelvis, legs), every
     //    combination of their roots a candidate, by Viterbi.
-    for group in GROUPS {
-        let combos = 1usize << group.len();
+    for (gi, group) in GROUPS.into_iter().enumerate() {
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
         for (k, pk) in pts.iter().enumerate() {
-            let mut ck = Vec::with_capacity(combos);
-            let mut uk = Vec::with_capacity(combos);
-            let mut nk = Vec::new();
-            for c in 0..combos {
-                let mut p = *pk;
-                let mut u = 0.0;
-                for (bit, &(child, known)) in group.iter().enumerate() {
-                    let len = link(model, child, known);
-                    let base = p[known];
-                    if len < ZERO_BONE_M {
-                        p[child] = base;
-                        if c == 0 {
-                            nk.push(1);
-                        }
-                        continue;
-                    }
-                    let roots = match ray_or_nearest(obs, k, child) {
-                        Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
-                        // Never seen: straight away from the camera.
-                        None => Roots::Tangent(base + base.normalize_or_zero() * len),
-                    };
-                    if c == 0 {
-                        nk.push(roots.count());
-                    }
-                    let x = roots.candidates()[(c >> bit) & 1];
-                    if let Roots::Miss { distance_m, .. } = roots {
-                        u += ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2);
-                    }
-                    if violates(child, x, &p) || hinge_violates(child, x, &p) {
-                        u += penalty * sigma_acc.powi(2);
-                    }
-                    p[child] = x;
-                    // Rigid distances to joints already placed (the pelvis).
-                    for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
-                        let other = if a == child {
-                            b
-                        } else if b == child {
-                            a
-                        } else {
-                            continue;
-                        };
-                        if other == known || !placed(other, group, bit) {
-                            continue;
-                        }
-                        let r =
-                            ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
-                        u += r * r * sigma_acc.powi(2);
-                    }
-                }
-                // The hinges this group closes, at the refinement's weight
-                // (its cost is ½r², the DP's Σ|Δ²|²/σ², twice as much).
-                for (hinge, &(_, _, lower, _)) in HINGES.iter().enumerate() {
-                    if params.joint_limit_weight > 0.0 && group.iter().any(|&(c, _)| c == lower) {
-                        if let Some((e, _)) = limit_residual(&p, hinge) {
-                            u += (params.joint_limit_weight * e).powi(2) * sigma_acc.powi(2);
-                        }
-                    }
-                }
-                ck.push(group.iter().map(|&(child, _)| p[child]).collect());
-                uk.push(u / sigma_acc.powi(2));
-            }
-            cands.push(ck);
-            unary.push(uk);
-            counts.push(nk);
+            let m = marginals.map(|m| &m[gi]);
+            let c = group_candidates(obs, model, params, sigma_acc, m, k, group, pk);
+            cands.push(
+                c.poses
+                    .iter()
+                    .map(|p| group.iter().map(|&(child, _)| p[child]).collect())
+                    .collect(),
+            );
+            unary.push(c.unary);
+            counts.push(c.roots);
         }
         let path = viterbi(&cands, &unary, sigma_acc);
         for k in 0..n {
@@ -474,6 +528,104 @@ fn lift_groups(
                 }
             }
         }
+    }
+}
+
+/// One frame's candidates for a group: every combination of its joints'
+/// roots, as whole poses, with their unary costs (`Σr²`, the DP's units)
+/// and each joint's number of roots.
+struct GroupCandidates {
+    poses: Vec<[DVec3; 16]>,
+    unary: Vec<f64>,
+    roots: Vec<u8>,
+}
+
+/// The candidates of `group` in frame `k` from the placed joints of `pk`
+/// (step 2): ray–sphere roots, a ray's miss, the anatomy rules, rigid
+/// distances to placed joints, the hinges' limits and the pose prior's
+/// marginal `prior` over the groups placed with this one.
+#[allow(clippy::too_many_arguments)]
+fn group_candidates(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    prior: Option<&Marginal>,
+    k: usize,
+    group: &[(usize, usize)],
+    pk: &[DVec3; 16],
+) -> GroupCandidates {
+    let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
+    let combos = 1usize << group.len();
+    let mut ck = Vec::with_capacity(combos);
+    let mut uk = Vec::with_capacity(combos);
+    let mut nk = Vec::new();
+    for c in 0..combos {
+        let mut p = *pk;
+        let mut u = 0.0;
+        for (bit, &(child, known)) in group.iter().enumerate() {
+            let len = link(model, child, known);
+            let base = p[known];
+            if len < ZERO_BONE_M {
+                p[child] = base;
+                if c == 0 {
+                    nk.push(1);
+                }
+                continue;
+            }
+            let roots = match ray_or_nearest(obs, k, child) {
+                Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
+                // Never seen: straight away from the camera.
+                None => Roots::Tangent(base + base.normalize_or_zero() * len),
+            };
+            if c == 0 {
+                nk.push(roots.count());
+            }
+            let x = roots.candidates()[(c >> bit) & 1];
+            if let Roots::Miss { distance_m, .. } = roots {
+                u += ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2);
+            }
+            if violates(child, x, &p) || hinge_violates(child, x, &p) {
+                u += penalty * sigma_acc.powi(2);
+            }
+            p[child] = x;
+            // Rigid distances to joints already placed (the pelvis).
+            for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+                let other = if a == child {
+                    b
+                } else if b == child {
+                    a
+                } else {
+                    continue;
+                };
+                if other == known || !placed(other, group, bit) {
+                    continue;
+                }
+                let r = ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
+                u += r * r * sigma_acc.powi(2);
+            }
+        }
+        // The hinges this group closes, at the refinement's weight
+        // (its cost is ½r², the DP's Σ|Δ²|²/σ², twice as much).
+        for (hinge, &(_, _, lower, _)) in HINGES.iter().enumerate() {
+            if params.joint_limit_weight > 0.0 && group.iter().any(|&(c, _)| c == lower) {
+                if let Some((e, _)) = limit_residual(&p, hinge) {
+                    u += (params.joint_limit_weight * e).powi(2) * sigma_acc.powi(2);
+                }
+            }
+        }
+        // The prior's negative log density is a cost in `½Σr²`;
+        // the DP's unary counts `Σr²`.
+        if let Some(m) = prior {
+            u += 2.0 * params.prior_weight * m.cost(&pose_features(&p)) * sigma_acc.powi(2);
+        }
+        ck.push(p);
+        uk.push(u / sigma_acc.powi(2));
+    }
+    GroupCandidates {
+        poses: ck,
+        unary: uk,
+        roots: nk,
     }
 }
 
@@ -546,7 +698,7 @@ fn window(obs: &Observations, a: usize, b: usize) -> Observations {
 /// `x` moved along its own viewing ray to the depth mirrored about
 /// `z_about` (`2·z_about − z`): the same pixel, and under near-weak
 /// perspective the same distances within the mirrored set.
-fn depth_mirror(x: DVec3, z_about: f64) -> DVec3 {
+pub(crate) fn depth_mirror(x: DVec3, z_about: f64) -> DVec3 {
     x * ((2.0 * z_about - x.z) / x.z)
 }
 
@@ -598,6 +750,14 @@ fn flip_pass(
 ) -> bool {
     let n = pts.len();
     let mut any = false;
+    // The pose prior judges the versions with the data: mirror branches
+    // tie on the data, not on how people move.
+    let prior = prior_marginals(params).and_then(|m| m.last().cloned());
+    let prior_cost = |t: &[[DVec3; 16]]| -> f64 {
+        prior.as_ref().map_or(0.0, |m| {
+            params.prior_weight * t.iter().map(|p| m.cost(&pose_features(p))).sum::<f64>()
+        })
+    };
     for &(child, parent, carried) in &FLIP_BONES {
         let len = link(model, child, parent);
         if len < ZERO_BONE_M {
@@ -631,10 +791,11 @@ fn flip_pass(
             let ext = window(obs, ea, eb);
             let w = Weights::new(&ext, params, sigma_acc);
             let mut trial = pts[ea..eb].to_vec();
-            let now = cost(&ext, model, &w, &trial);
-            if now < FLIP_MIN_GAIN {
+            let data_now = cost(&ext, model, &w, &trial);
+            if data_now < FLIP_MIN_GAIN {
                 continue;
             }
+            let now = data_now + prior_cost(&trial);
             let keep = pts[wa..wb].to_vec();
             let run = a - wa..b - wa;
             let moved = std::iter::once(&child).chain(carried);
@@ -670,7 +831,7 @@ fn flip_pass(
             let mut best = (now - FLIP_MIN_GAIN, None);
             for (i, cand) in tries.iter().enumerate() {
                 trial[wa - ea..wb - ea].copy_from_slice(cand);
-                let c = cost(&ext, model, &w, &trial);
+                let c = cost(&ext, model, &w, &trial) + prior_cost(&trial);
                 if c < best.0 {
                     best = (c, Some(i));
                 }

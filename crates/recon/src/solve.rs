@@ -86,6 +86,14 @@ pub struct ReconParams {
     /// the CMU clips of `tools/recon_report.sh`, still far from 40 mm, and
     /// makes the solver tens of times slower; `crates/recon/README.md`).
     pub flip_search: bool,
+    /// Sequence solver: weight of the pose prior learned from motion
+    /// capture ([`crate::prior`]) on its negative log density (a cost in
+    /// `½Σr²`): in the root choices, whose lift with it and without are
+    /// both refined and the one of lower data cost kept, and in the basin
+    /// search's judgement of its versions; 0 disables `[O]`: 0.3 (on
+    /// 131_01 with 2 px noise, 1 gives a lift of higher data cost than the
+    /// plain one, so nothing changes; `crates/recon/README.md`).
+    pub prior_weight: f64,
 }
 
 impl Default for ReconParams {
@@ -106,6 +114,7 @@ impl Default for ReconParams {
             rigid_iterations: 6,
             joint_limit_weight: 0.0,
             flip_search: false,
+            prior_weight: 0.3,
         }
     }
 }
