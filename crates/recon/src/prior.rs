@@ -233,15 +233,7 @@ impl PosePrior {
         let dist2 =
             |a: &[f64], b: &[f64]| -> f64 { a.iter().zip(b).map(|(x, y)| (x - y).powi(2)).sum() };
         // k-means++ seeds.
-        let mut state = 0x5EED_u64;
-        let mut uniform = move || {
-            state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = state;
-            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut uniform = crate::synth::uniform_stream(0x5EED);
         let mut means: Vec<Vec<f64>> = vec![samples[0].to_vec()];
         let mut near: Vec<f64> = samples.iter().map(|s| dist2(s, &means[0])).collect();
         while means.len() < k {

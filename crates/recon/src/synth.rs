@@ -98,15 +98,7 @@ pub fn project(points: &[[DVec3; 16]], view: &View, fps: f64) -> Track2d {
 /// `track` with independent Gaussian noise of `sigma_px` on every pixel
 /// coordinate (Box–Muller on a seeded SplitMix64).
 pub fn add_noise(track: &Track2d, sigma_px: f64, seed: u64) -> Track2d {
-    let mut state = seed;
-    let mut uniform = move || {
-        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = state;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    };
+    let mut uniform = uniform_stream(seed);
     let mut out = track.clone();
     for cam in &mut out.cameras {
         for f in &mut cam.frames {
@@ -120,4 +112,18 @@ pub fn add_noise(track: &Track2d, sigma_px: f64, seed: u64) -> Track2d {
         }
     }
     out
+}
+
+/// Uniform numbers in (0, 1) from a SplitMix64 stream (Steele, Lea &
+/// Flood 2014) seeded by `seed`: the same seed, the same numbers.
+pub(crate) fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+    }
 }

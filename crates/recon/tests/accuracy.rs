@@ -157,11 +157,11 @@ fn noisy_2d_sequence_solver_bounds_on_a_walk() {
     // Issue 7 item 6's noisy case on 120 frames of 131_01 with 2 px of
     // seeded noise, true skeleton and camera. The targets are 40 mm MPJPE
     // and 30 mm PA-MPJPE; the solver does not reach them (wrong depth
-    // branches between crossings, and branches the cost cannot tell from
-    // the truth's, crates/recon/README.md), so this holds what it reaches,
-    // for the default and for the basin search (`flip_search`) with joint
-    // limits, and checks that the search leaves exact 2D exact (there every
-    // branch ties and the DP's choice is kept).
+    // branches between crossings, crates/recon/README.md), so this holds
+    // what it reaches, for the default (with the pose prior) and for the
+    // basin search (`flip_search`) with joint limits, whose versions the
+    // prior judges with the data, and checks that the search leaves exact
+    // 2D exact.
     let sc = scene(&clip("131_01.bvh", 120), 4.0, 0.0, 50.0).expect("scene");
     let noisy = add_noise(&sc.track, 2.0, 1);
     let flip = ReconParams {
@@ -184,13 +184,15 @@ fn noisy_2d_sequence_solver_bounds_on_a_walk() {
         "131_01, 2 px noise: 0:120 default {:.1} / {:.1} mm; 0:60 default {:.1} / {:.1} mm, basin search + limits {:.1} / {:.1} mm; 0:120 exact 2D with them {:.1} / {:.1} mm",
         default.0, default.1, plain.0, plain.1, flipped.0, flipped.1, exact.0, exact.1
     );
-    // Reached (2026-12-14): 0:120 default 144.1 / 109.4 mm; 0:60 default
-    // 101.4 / 73.6 mm, the search 76.5 / 62.1 mm.
+    // Reached (2026-12-14, pose prior 0.3): 0:120 default 144.1 / 109.4 mm
+    // (the prior's lift costs more on the data here and is not kept);
+    // 0:60 default 101.4 / 73.6 mm, the search 52.0 / 46.3 mm (76.5 / 62.1
+    // before the prior judged its versions).
     assert!(default.0 <= 150.0 && default.1 <= 115.0, "{default:?}");
-    assert!(flipped.0 <= 82.0 && flipped.1 <= 66.0, "{flipped:?}");
+    assert!(flipped.0 <= 56.0 && flipped.1 <= 50.0, "{flipped:?}");
     assert!(
-        flipped.0 + 15.0 <= plain.0,
-        "the search gains under 15 mm: {plain:?} -> {flipped:?}"
+        flipped.0 + 30.0 <= plain.0,
+        "the search gains under 30 mm: {plain:?} -> {flipped:?}"
     );
     assert!(exact.0 <= 5.0, "exact 2D with the basin search: {exact:?}");
 }
