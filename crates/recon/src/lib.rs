@@ -29,7 +29,9 @@
 //!   block-banded normal equations, and ends with a rigid stage that
 //!   refines the clip as poses of the skeleton (root position, joint
 //!   rotations), so bone lengths are exact and a BVH reproduces the
-//!   positions.
+//!   positions. A pose prior learned from motion capture ([`prior`]) tells
+//!   a pose from its depth mirrors in the root choices and in the opt-in
+//!   basin search.
 //!
 //! - §4.3.3, eqs. 4-35 … 4-37: with a rig of two or more calibrated
 //!   cameras, each joint triangulated from every camera that sees it
@@ -43,6 +45,8 @@
 //! - [`reconstruct_book`], [`reconstruct_sequence`], or [`reconstruct`]
 //!   with a [`Solver`].
 //! - [`Reconstruction::to_points3d`]: the `points3d` document.
+//! - [`prior::PosePrior::shipped`]: the learned pose prior;
+//!   [`prior::pose_features`], [`prior::PosePrior::fit`] to learn another.
 //! - [`synth`]: exact and noisy views of a real motion, for tests.
 //!
 //! # Conventions

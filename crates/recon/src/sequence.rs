@@ -7,11 +7,16 @@
 //! picks the wrong one about half the time; noise makes it worse. Here:
 //! 1. **Key triangle**: every P3P pose of every frame is a candidate; a
 //!    Viterbi pass over pairs of consecutive candidates picks the sequence
-//!    of least second differences (acceleration) of the three key joints.
+//!    of least second differences (acceleration) of the three key joints
+//!    (with the pose prior, [`crate::prior`], of the key joints and the
+//!    pelvis each candidate carries, which pays the prior).
 //! 2. **Other joints**, in the book's order, given their neighbour's chosen
 //!    path: the two ray–sphere roots of every frame are the candidates, a
-//!    root that breaks an anatomy rule pays a penalty, and the same
-//!    second-order Viterbi pass picks the path.
+//!    root that breaks an anatomy rule pays a penalty (and every
+//!    combination of a group's roots the prior's marginal), and the same
+//!    second-order Viterbi pass picks the path. Steps 1–2 run with the
+//!    prior and without, and after step 3 the one of lower data cost is
+//!    kept.
 //! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
 //!    every rigid distance of the vbhas16 body (`sigma_bone_m`),
@@ -22,7 +27,7 @@
 //!    which no frame-by-frame rule can.
 //!    Optionally (`flip_search`) every bone's other depth branch between
 //!    its crossings, its subtree and the whole body mirrored in depth, are
-//!    tried and kept where the clip's cost drops.
+//!    tried and kept where the clip's cost with the prior drops.
 //! 4. **Rigid stage** ([`crate::rigid`], `rigid`): the same terms over poses
 //!    of the skeleton, so that the bones keep their lengths exactly.
 
@@ -253,18 +258,20 @@ pub fn reconstruct_sequence(
     // lifted sequence fits the track as given at lower cost is refined.
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let smoothed = smooth(raw);
-    // Steps 1–3 with these parameters' root choices: the refined result
-    // and its cost.
-    let choose = |p: &ReconParams| -> Result<(Reconstruction, f64)> {
+    // Steps 1–2 with these parameters' root choices.
+    let choose = |p: &ReconParams| -> Result<Reconstruction> {
         // The two are independent: one core each.
         let (a, b) = rayon::join(
             || lift(raw, raw, view, model, p),
             || lift(&smoothed, raw, view, model, p),
         );
         let (a, b) = (a?, b?);
-        let mut rec = if b.1 < a.1 { b.0 } else { a.0 };
+        Ok(if b.1 < a.1 { b.0 } else { a.0 })
+    };
+    // 3. Refinement of the whole sequence; its cost.
+    let refined = |mut rec: Reconstruction| {
         let c = refine(raw, model, params, sigma_acc, &mut rec.camera_points);
-        Ok((rec, c))
+        (rec, c)
     };
     // The pose prior proposes root choices, the data decide: the lifts
     // with the prior and without are both refined, and the one of lower
@@ -280,13 +287,19 @@ pub fn reconstruct_sequence(
         };
         let (a, b) = rayon::join(|| choose(params), || choose(&plain));
         let (a, b) = (a?, b?);
-        if a.1 <= b.1 {
-            a.0
+        if a.camera_points == b.camera_points {
+            // The same choices: one refinement serves.
+            refined(a).0
         } else {
-            b.0
+            let ((a, ca), (b, cb)) = rayon::join(|| refined(a), || refined(b));
+            if ca <= cb {
+                a
+            } else {
+                b
+            }
         }
     } else {
-        choose(params)?.0
+        refined(choose(params)?).0
     };
     let refine_all = |pts: &mut [[DVec3; 16]]| refine(raw, model, params, sigma_acc, pts);
     // 3b. Each limb's other branch between its crossings.
@@ -480,7 +493,7 @@ fn lift_groups(
     decisions: &mut Vec<Decision>,
 ) {
     let n = pts.len();
-    // 2. The other joints in groups (head, arms, pelvis, legs), every
+    // 2. The other joints in groups (pelvis, head, arms, legs), every
     //    combination of their roots a candidate, by Viterbi.
     for (gi, group) in GROUPS.into_iter().enumerate() {
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
