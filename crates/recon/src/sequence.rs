@@ -73,6 +73,23 @@ const GROUPS: [&[(usize, usize)]; 4] = [
     ],
 ];
 
+/// [`GROUPS`] as the solver lifts them without the prior, each limb
+/// alone: its costs are then separable, so the DP gives the same path as
+/// over [`GROUPS`] with far fewer states (16 a frame for both legs
+/// against 4 for one, and the Viterbi pass is cubic in them).
+const SPLIT_GROUPS: [&[(usize, usize)]; 6] = [
+    &[(j::NECK, j::CHEST), (j::HEAD, j::NECK)],
+    &[(j::L_ELBOW, j::L_SHOULDER), (j::L_WRIST, j::L_ELBOW)],
+    &[(j::R_ELBOW, j::R_SHOULDER), (j::R_WRIST, j::R_ELBOW)],
+    &[
+        (j::ROOT, j::CHEST),
+        (j::L_HIP, j::ROOT),
+        (j::R_HIP, j::ROOT),
+    ],
+    &[(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)],
+    &[(j::R_KNEE, j::R_HIP), (j::R_ANKLE, j::R_KNEE)],
+];
+
 /// The index in [`GROUPS`] of the pelvis, which the key triangle's
 /// choice also weighs when the prior is on.
 const PELVIS_GROUP: usize = 0;
@@ -86,13 +103,17 @@ fn placed(joint: usize, group: &[(usize, usize)], bit: usize) -> bool {
     if let Some(i) = group.iter().position(|&(c, _)| c == joint) {
         return i < bit;
     }
-    let gi = GROUPS
-        .iter()
-        .position(|g| std::ptr::eq(*g, group))
-        .unwrap_or(0);
-    GROUPS[..gi]
-        .iter()
-        .any(|g| g.iter().any(|&(c, _)| c == joint))
+    let earlier = |list: &[&[(usize, usize)]]| {
+        let gi = list.iter().position(|g| std::ptr::eq(*g, group))?;
+        Some(
+            list[..gi]
+                .iter()
+                .any(|g| g.iter().any(|&(c, _)| c == joint)),
+        )
+    };
+    earlier(&GROUPS)
+        .or_else(|| earlier(&SPLIT_GROUPS))
+        .unwrap_or(false)
 }
 
 /// The elbow's hinge `[O]`, a joint limit the book's rules leave out: the
@@ -480,7 +501,8 @@ fn key_path_with_pelvis(
         .collect()
 }
 
-/// Step 2: the joints of [`GROUPS`] from their placed neighbours in `pts`,
+/// Step 2: the joints of [`GROUPS`] (with the prior) or [`SPLIT_GROUPS`]
+/// from their placed neighbours in `pts`,
 /// every combination of a group's roots a candidate, by Viterbi; decisions
 /// are pushed.
 fn lift_groups(
@@ -495,7 +517,12 @@ fn lift_groups(
     let n = pts.len();
     // 2. The other joints in groups (pelvis, head, arms, legs), every
     //    combination of their roots a candidate, by Viterbi.
-    for (gi, group) in GROUPS.into_iter().enumerate() {
+    let groups: &[&[(usize, usize)]] = if marginals.is_some() {
+        &GROUPS
+    } else {
+        &SPLIT_GROUPS
+    };
+    for (gi, &group) in groups.iter().enumerate() {
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
