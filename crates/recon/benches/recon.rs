@@ -1,9 +1,9 @@
 //! Reconstruction speed (issue 7 item 7): frames per second of the book's
 //! solver and the sequence solver (with and without its rigid stage) on
 //! 131_01 (30 fps, 249 frames), exact 2D and 2 px noise, true skeleton and
-//! camera, with the pose prior (the default) and without; the opt-in basin
-//! search with joint limits, some hundred times slower, on its first 60
-//! frames (`recon_131_01_60`).
+//! camera, the default and with the pose prior's lift (`prior_lift`); the
+//! opt-in basin search with joint limits and the prior's lift, some hundred
+//! times slower, on its first 60 frames (`recon_131_01_60`).
 
 #![allow(missing_docs)] // criterion_group! generates an undocumented public fn
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -46,16 +46,17 @@ fn bench(c: &mut Criterion) {
         rigid: false,
         ..params.clone()
     };
-    // Without the pose prior: one lift pair and one refinement, not two.
-    let no_prior = ReconParams {
-        prior_weight: 0.0,
+    // With the pose prior's lift too: two lift pairs and two
+    // refinements, not one.
+    let prior_lift = ReconParams {
+        prior_lift: true,
         ..params.clone()
     };
     let runs = [
         (Solver::Book, "book", &params),
         (Solver::Sequence, "sequence-soft", &soft),
         (Solver::Sequence, "sequence", &params),
-        (Solver::Sequence, "sequence-noprior", &no_prior),
+        (Solver::Sequence, "sequence-priorlift", &prior_lift),
     ];
     group(c, "recon_131_01", &sc, &runs);
     // The basin search with the joint limits, on a short clip.
@@ -63,6 +64,7 @@ fn bench(c: &mut Criterion) {
     let flip = ReconParams {
         flip_search: true,
         joint_limit_weight: 100.0,
+        prior_lift: true,
         ..params.clone()
     };
     let runs = [

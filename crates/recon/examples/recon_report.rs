@@ -11,7 +11,8 @@
 //! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N]
 //! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--noise-only]`
 //! (`--noise-only`: only the 2 px noise case with the true skeleton and
-//! camera, only the `sequence` solver, for slow options).
+//! camera, only the `sequence` solver, for slow options; `--prior W`: the
+//! prior at weight W in the root choices too, `prior_lift`).
 
 use glam::DVec3;
 use std::path::PathBuf;
@@ -79,6 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(a) = get("--prior") {
         params.prior_weight = a.parse()?;
+        params.prior_lift = true;
     }
     let name = clip
         .file_name()

@@ -30,8 +30,8 @@
 //!   refines the clip as poses of the skeleton (root position, joint
 //!   rotations), so bone lengths are exact and a BVH reproduces the
 //!   positions. A pose prior learned from motion capture ([`prior`]) tells
-//!   a pose from its depth mirrors in the root choices and in the opt-in
-//!   basin search.
+//!   a pose from its depth mirrors in the opt-in basin search and, opt-in
+//!   too (`prior_lift`), in the root choices.
 //!
 //! - §4.3.3, eqs. 4-35 … 4-37: with a rig of two or more calibrated
 //!   cameras, each joint triangulated from every camera that sees it

@@ -8,15 +8,15 @@
 //! 1. **Key triangle**: every P3P pose of every frame is a candidate; a
 //!    Viterbi pass over pairs of consecutive candidates picks the sequence
 //!    of least second differences (acceleration) of the three key joints
-//!    (with the pose prior, [`crate::prior`], of the key joints and the
-//!    pelvis each candidate carries, which pays the prior).
+//!    (with `prior_lift`, the pose prior, [`crate::prior`], of the key
+//!    joints and the pelvis each candidate carries, which pays the prior).
 //! 2. **Other joints**, in the book's order, given their neighbour's chosen
 //!    path: the two ray–sphere roots of every frame are the candidates, a
 //!    root that breaks an anatomy rule pays a penalty (and every
 //!    combination of a group's roots the prior's marginal), and the same
-//!    second-order Viterbi pass picks the path. Steps 1–2 run with the
-//!    prior and without, and after step 3 the one of lower data cost is
-//!    kept.
+//!    second-order Viterbi pass picks the path. With `prior_lift` steps
+//!    1–2 run with the prior and without, and after step 3 the one of
+//!    lower data cost is kept.
 //! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
 //!    every rigid distance of the vbhas16 body (`sigma_bone_m`),
@@ -301,11 +301,11 @@ pub fn reconstruct_sequence(
     // kinks at the crossings, so a prior that prefers a mirror of a pose
     // it never saw cannot spoil it; with noise the prior's lift often
     // lands in a basin of lower cost (`crates/recon/README.md`).
-    let mut rec = if params.prior_weight > 0.0 {
-        let plain = ReconParams {
-            prior_weight: 0.0,
-            ..params.clone()
-        };
+    let plain = ReconParams {
+        prior_weight: 0.0,
+        ..params.clone()
+    };
+    let mut rec = if params.prior_lift && params.prior_weight > 0.0 {
         let (a, b) = rayon::join(|| choose(params), || choose(&plain));
         let (a, b) = (a?, b?);
         if a.camera_points == b.camera_points {
@@ -320,7 +320,7 @@ pub fn reconstruct_sequence(
             }
         }
     } else {
-        refined(choose(params)?).0
+        refined(choose(&plain)?).0
     };
     let refine_all = |pts: &mut [[DVec3; 16]]| refine(raw, model, params, sigma_acc, pts);
     // 3b. Each limb's other branch between its crossings.

@@ -88,12 +88,20 @@ pub struct ReconParams {
     pub flip_search: bool,
     /// Sequence solver: weight of the pose prior learned from motion
     /// capture ([`crate::prior`]) on its negative log density (a cost in
-    /// `½Σr²`): in the root choices, whose lift with it and without are
-    /// both refined and the one of lower data cost kept, and in the basin
-    /// search's judgement of its versions; 0 disables `[O]`: 0.3 (on
+    /// `½Σr²`): in the basin search's judgement of its versions and, with
+    /// `prior_lift`, in the root choices, whose lift with it and without
+    /// are both refined and the one of lower data cost kept; 0 disables
+    /// `[O]`: 0.3 (on
     /// 131_01 with 2 px noise, 1 gives a lift of higher data cost than the
     /// plain one, so nothing changes; `crates/recon/README.md`).
     pub prior_weight: f64,
+    /// Sequence solver: also lift the clip with the prior in the root
+    /// choices (the second lift and refinement above) `[O]`: false. It
+    /// gains 9.1 and 2.6 mm MPJPE with 2 px noise on 131_01 and 01_01 and
+    /// nothing on 131_03 and 86_01, at 2.0–2.7 times the default's time,
+    /// which would put it under issue 7's 1,000 frames/s; the basin search
+    /// judges its versions with the prior either way.
+    pub prior_lift: bool,
 }
 
 impl Default for ReconParams {
@@ -115,6 +123,7 @@ impl Default for ReconParams {
             joint_limit_weight: 0.0,
             flip_search: false,
             prior_weight: 0.3,
+            prior_lift: false,
         }
     }
 }

@@ -158,15 +158,16 @@ fn noisy_2d_sequence_solver_bounds_on_a_walk() {
     // seeded noise, true skeleton and camera. The targets are 40 mm MPJPE
     // and 30 mm PA-MPJPE; the solver does not reach them (wrong depth
     // branches between crossings, crates/recon/README.md), so this holds
-    // what it reaches, for the default (with the pose prior) and for the
-    // basin search (`flip_search`) with joint limits, whose versions the
-    // prior judges with the data, and checks that the search leaves exact
-    // 2D exact.
+    // what it reaches, for the default and for the basin search
+    // (`flip_search`) with joint limits and the prior's lift, whose
+    // versions the prior judges with the data, and checks that the search
+    // leaves exact 2D exact.
     let sc = scene(&clip("131_01.bvh", 120), 4.0, 0.0, 50.0).expect("scene");
     let noisy = add_noise(&sc.track, 2.0, 1);
     let flip = ReconParams {
         flip_search: true,
         joint_limit_weight: 100.0,
+        prior_lift: true,
         ..ReconParams::default()
     };
     let eval = |sc: &Scene, track: &vbhas_motion::Track2d, params: &ReconParams| {
@@ -185,7 +186,8 @@ fn noisy_2d_sequence_solver_bounds_on_a_walk() {
         default.0, default.1, plain.0, plain.1, flipped.0, flipped.1, exact.0, exact.1
     );
     // Reached (2026-12-14, pose prior 0.3): 0:120 default 144.1 / 109.4 mm
-    // (the prior's lift costs more on the data here and is not kept);
+    // (with `prior_lift` the same: its lift costs more on the data here and
+    // is not kept);
     // 0:60 default 101.4 / 73.6 mm, the search 52.0 / 46.3 mm (76.5 / 62.1
     // before the prior judged its versions).
     assert!(default.0 <= 150.0 && default.1 <= 115.0, "{default:?}");
