@@ -244,6 +244,11 @@ pub struct TrackParams {
     /// the search's cost, not a tracked scale. Not a parameter file's field.
     #[serde(skip)]
     pub bone_lengths: Option<[f64; 15]>,
+    /// The twin guard of left and right limb blocks \[O\]: when the two
+    /// blocks' distal joints meet within this many block widths though
+    /// their predictions did not, the one that moved further from its
+    /// prediction is held there (0: off; see `State::guard_twins`).
+    pub twin_merge: f64,
 }
 
 impl Default for TrackParams {
@@ -283,6 +288,7 @@ impl Default for TrackParams {
             seed_length_search: true,
             length_prior: 0.03,
             bone_lengths: None,
+            twin_merge: 1.0,
         }
     }
 }
@@ -325,6 +331,7 @@ impl TrackParams {
             ("recover_dtheta_deg", self.recover_dtheta_deg),
             ("angle_prior", self.angle_prior),
             ("length_prior", self.length_prior),
+            ("twin_merge", self.twin_merge),
             ("head_radius_px[0]", self.head_radius_px[0]),
             ("similarity.w1", self.similarity.w1),
             ("similarity.w2", self.similarity.w2),
@@ -706,6 +713,26 @@ struct BoneState {
     history: VecDeque<f64>,
     /// Consecutive low-reliability frames up to now.
     low_run: usize,
+}
+
+impl BoneState {
+    /// Starts the bone again from its current block, as on a seed frame
+    /// \[O\]: the colour model and the seed's colours and length are taken
+    /// from `frame`, and the angle and length history (the predictors'
+    /// memory) and the reliability history are dropped. Without this a
+    /// correction kept the angles of the wrong frames before it, so the
+    /// mean-of-two prediction (and the angle prior round it) pulled the
+    /// block halfway back to where it had been lost, and the reference
+    /// `D_ref` of wrong matches judged the corrected one.
+    fn reanchor(&mut self, frame: &Frame, depth: f64, params: &TrackParams) {
+        self.model = Model::take(frame, &self.block, params.extend_frac);
+        self.seed_model = self.model.clone();
+        self.seed_m = self.block.m / depth;
+        self.prev_theta = None;
+        self.prev_m = None;
+        self.history.clear();
+        self.low_run = 0;
+    }
 }
 
 /// The tracker between frames.
@@ -1113,17 +1140,18 @@ impl State {
         b: usize,
         block: Block,
         d: f64,
-        fixed: bool,
+        how: How,
         frame: &Frame,
         params: &TrackParams,
     ) -> BlockRecord {
         // For a corrected block's length at the seed's depth.
         let depth = self.depth(params);
+        let fixed = how == How::Fixed;
         let st = &mut self.bones[b];
         let r = (st.history.len() >= params.min_history)
             .then(|| d_ref(&st.history, params.d_ref_floor))
             .flatten();
-        let mut low = !fixed && r.is_some_and(|r| d > params.kappa * r);
+        let mut low = how == How::Held || (!fixed && r.is_some_and(|r| d > params.kappa * r));
         st.low_run = if low { st.low_run + 1 } else { 0 };
         if st.low_run > params.max_gap {
             // A run too long to interpolate has outlived its reference:
@@ -1137,11 +1165,9 @@ impl State {
         st.prev_m = Some(st.block.m);
         st.block = block;
         if fixed {
-            // A user's block is right by definition: take its colours as
-            // the model outright (spec 02 §3.1).
-            st.model = Model::take(frame, &block, params.extend_frac);
-            st.seed_model = st.model.clone();
-            st.seed_m = block.m / depth;
+            // A user's block is right by definition: the bone starts again
+            // from it (spec 02 §3.1).
+            st.reanchor(frame, depth, params);
         } else if !low {
             st.history.push_back(d);
             while st.history.len() > params.ref_window {
@@ -1189,91 +1215,145 @@ impl State {
         let mut records = Vec::with_capacity(BONES.len());
         records.push(self.step_head(&ctx, fixes, &mut joints));
         let depth = self.depth(params);
-        let hi = params.head_scale[1];
-        for (b, bone) in BONES.iter().enumerate().skip(1) {
-            let fix = fixes.get(&bone.distal).copied();
-            let Some(anchor) = joints[bone.anchor] else {
-                joints[bone.distal] = fix;
-                records.push(self.lost(b));
-                continue;
-            };
-            let st = &self.bones[b];
-            if let Some(f) = fix {
-                let block = fixed_block(anchor, f, st.aspect, params);
-                let d = ctx.score(&st.model, &block).d;
-                joints[bone.distal] = Some(f);
-                records.push(self.accept(b, block, d, true, frame, params));
-                continue;
+        let mut b = 1;
+        while b < BONES.len() {
+            // A left limb bone and its right twin come one after the other
+            // and hang from joints placed before them: both are searched,
+            // then judged as a pair.
+            let twin = (b + 1 < BONES.len() && is_left_of(b, b + 1)).then_some(b + 1);
+            let mut found = vec![self.find(&ctx, b, &joints, fixes, depth)];
+            if let Some(r) = twin {
+                found.push(self.find(&ctx, r, &joints, fixes, depth));
+                if params.twin_merge > 0.0 {
+                    self.guard_twins(&ctx, [b, r], &mut found);
+                }
             }
-            let theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
-            let half = match bone.kind {
-                BoneKind::Limb => params.limb_dtheta_deg,
-                _ => params.torso_dtheta_deg,
-            };
-            let m1 = st.block.m;
-            // A skeleton's cap follows depth. The body proportions only
-            // bound the search, at the nearest depth head_scale allows: a
-            // head block that lags the subject's approach (131_03) would
-            // otherwise clamp true limbs.
-            let cap = if self.caps[b] > 0.0 {
-                let at = if params.bone_lengths.is_some() {
-                    depth
-                } else {
-                    hi
-                };
-                (self.caps[b] * at).max(params.min_m_px)
-            } else {
-                f64::INFINITY
-            };
-            let range_of = |dm: f64| {
-                (
-                    (m1 * (1.0 - dm)).max(params.min_m_px).min(cap),
-                    (m1 * (1.0 + dm)).max(params.min_m_px).min(cap),
-                )
-            };
-            let mut range = range_of(params.dm_frac);
-            let m_seed = (st.seed_m * depth).clamp(params.min_m_px, cap);
-            if params.seed_length_search {
-                range = (range.0.min(m_seed), range.1.max(m_seed));
-            }
-            let mut grid = Grid::new(params, theta_hat, half, m1, range);
-            grid.penalty.prior = params.angle_prior;
-            grid.penalty.m_seed = m_seed;
-            grid.penalty.length_prior = params.length_prior;
-            let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
-            // A bad match may be a limb that moved past the predicted
-            // range ("sudden large limb deformation", §2.1.5): look again
-            // over a wider fan before calling it low [O].
-            let limit = d_ref(&st.history, params.d_ref_floor).map(|r| params.kappa * r);
-            let bad = match (found, limit) {
-                (Some((_, s)), Some(l)) => s.d > l,
-                (None, _) => true,
-                _ => false,
-            };
-            if bad && params.recover_dtheta_deg > half {
-                let wide = Grid::new(
-                    params,
-                    theta_hat,
-                    params.recover_dtheta_deg,
-                    m1,
-                    range_of(2.0 * params.dm_frac),
-                );
-                if let Some((c, s)) = ctx.search_anchored(&st.model, st.aspect, anchor, &wide) {
-                    if found.is_none_or(|(_, f)| s.d < f.d) {
-                        found = Some((c, s));
+            for (k, f) in found.into_iter().enumerate() {
+                let bone = b + k;
+                let distal = BONES[bone].distal;
+                match f {
+                    Found::Lost => {
+                        joints[distal] = fixes.get(&distal).copied();
+                        records.push(self.lost(bone));
+                    }
+                    Found::Block { block, d, how, .. } => {
+                        let fix = fixes.get(&distal).filter(|_| how == How::Fixed);
+                        joints[distal] = Some(fix.copied().unwrap_or(block.distal()));
+                        records.push(self.accept(bone, block, d, how, frame, params));
+                        // A block hung from a corrected joint starts again
+                        // from this frame too: the user saw it and left it
+                        // as it is.
+                        if how != How::Fixed && fixes.contains_key(&BONES[bone].anchor) {
+                            self.bones[bone].reanchor(frame, depth, params);
+                        }
                     }
                 }
             }
-            match found {
-                Some((c, s)) => {
-                    let block = c.block(st.aspect);
-                    joints[bone.distal] = Some(block.distal());
-                    records.push(self.accept(b, block, s.d, false, frame, params));
-                }
-                None => records.push(self.lost(b)),
-            }
+            b += if twin.is_some() { 2 } else { 1 };
         }
         (joints, records)
+    }
+
+    /// The search of trunk or limb block `b` from its parent's joint in
+    /// `joints` (or the user's block, on a corrected frame).
+    fn find(
+        &self,
+        ctx: &Ctx,
+        b: usize,
+        joints: &[Option<DVec2>],
+        fixes: &HashMap<usize, DVec2>,
+        depth: f64,
+    ) -> Found {
+        let params = ctx.params;
+        let bone = &BONES[b];
+        let Some(anchor) = joints[bone.anchor] else {
+            return Found::Lost;
+        };
+        let st = &self.bones[b];
+        let theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
+        let predicted = Block {
+            anchor,
+            m: st.block.m,
+            n: st.block.m * st.aspect,
+            theta: theta_hat,
+        };
+        if let Some(f) = fixes.get(&bone.distal).copied() {
+            let block = fixed_block(anchor, f, st.aspect, params);
+            let d = ctx.score(&st.model, &block).d;
+            return Found::Block {
+                block,
+                d,
+                how: How::Fixed,
+                predicted,
+            };
+        }
+        let half = match bone.kind {
+            BoneKind::Limb => params.limb_dtheta_deg,
+            _ => params.torso_dtheta_deg,
+        };
+        let m1 = st.block.m;
+        // A skeleton's cap follows depth. The body proportions only
+        // bound the search, at the nearest depth head_scale allows: a
+        // head block that lags the subject's approach (131_03) would
+        // otherwise clamp true limbs.
+        let cap = if self.caps[b] > 0.0 {
+            let at = if params.bone_lengths.is_some() {
+                depth
+            } else {
+                params.head_scale[1]
+            };
+            (self.caps[b] * at).max(params.min_m_px)
+        } else {
+            f64::INFINITY
+        };
+        let range_of = |dm: f64| {
+            (
+                (m1 * (1.0 - dm)).max(params.min_m_px).min(cap),
+                (m1 * (1.0 + dm)).max(params.min_m_px).min(cap),
+            )
+        };
+        let mut range = range_of(params.dm_frac);
+        let m_seed = (st.seed_m * depth).clamp(params.min_m_px, cap);
+        if params.seed_length_search {
+            range = (range.0.min(m_seed), range.1.max(m_seed));
+        }
+        let mut grid = Grid::new(params, theta_hat, half, m1, range);
+        grid.penalty.prior = params.angle_prior;
+        grid.penalty.m_seed = m_seed;
+        grid.penalty.length_prior = params.length_prior;
+        let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
+        // A bad match may be a limb that moved past the predicted
+        // range ("sudden large limb deformation", §2.1.5): look again
+        // over a wider fan before calling it low [O].
+        let limit = d_ref(&st.history, params.d_ref_floor).map(|r| params.kappa * r);
+        let bad = match (found, limit) {
+            (Some((_, s)), Some(l)) => s.d > l,
+            (None, _) => true,
+            _ => false,
+        };
+        if bad && params.recover_dtheta_deg > half {
+            let wide = Grid::new(
+                params,
+                theta_hat,
+                params.recover_dtheta_deg,
+                m1,
+                range_of(2.0 * params.dm_frac),
+            );
+            if let Some((c, s)) = ctx.search_anchored(&st.model, st.aspect, anchor, &wide) {
+                if found.is_none_or(|(_, f)| s.d < f.d) {
+                    found = Some((c, s));
+                }
+            }
+        }
+        match found {
+            Some((c, s)) => Found::Block {
+                block: c.block(st.aspect),
+                d: s.d,
+                how: How::Searched,
+                predicted,
+            },
+            None => Found::Lost,
+        }
     }
 
     /// The head block: the ring search round the Kalman prediction, the
@@ -1297,7 +1377,10 @@ impl State {
         let max_step = params.head_max_speed * self.bones[0].block.m;
         let predicted = self.kalman.limit_step(last, max_step);
         if let Some(h) = head_fix {
-            self.kalman.reset_position(h, &params.kalman);
+            // The head starts again at the user's pixel, at rest, as on
+            // the seed frame: the velocity and acceleration estimated from
+            // the frames before the correction are those of a lost head.
+            self.kalman = HeadKalman::new(h, &params.kalman);
             self.head_lost = false;
         }
         if self.head_lost {
@@ -1351,7 +1434,109 @@ impl State {
         }
         joints[HEAD] = Some(block.anchor);
         joints[NECK] = Some(neck_fix.unwrap_or(block.distal()));
-        self.accept(0, block, d, fixed, ctx.frame, params)
+        self.accept(
+            0,
+            block,
+            d,
+            if fixed { How::Fixed } else { How::Searched },
+            ctx.frame,
+            params,
+        )
+    }
+}
+
+/// How a block of a frame was placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum How {
+    /// The search's best match.
+    Searched,
+    /// The user's (seed or correction).
+    Fixed,
+    /// Held at its prediction: its match was the twin limb's \[O\].
+    Held,
+}
+
+/// What [`State::find`] gives a block.
+#[derive(Debug, Clone, Copy)]
+enum Found {
+    /// No anchor, or no candidate with enough cells on the image.
+    Lost,
+    Block {
+        block: Block,
+        d: f64,
+        how: How,
+        /// The block at the predicted angle and the last length.
+        predicted: Block,
+    },
+}
+
+/// Whether bone `l` is a left limb bone and `r` its right twin.
+fn is_left_of(l: usize, r: usize) -> bool {
+    let (a, b) = (&BONES[l], &BONES[r]);
+    let (na, nb) = (VBHAS16_JOINTS[a.distal], VBHAS16_JOINTS[b.distal]);
+    a.kind == BoneKind::Limb
+        && na
+            .strip_prefix("L_")
+            .is_some_and(|x| nb.strip_prefix("R_") == Some(x))
+}
+
+impl State {
+    /// The twin guard \[O\] (book §2.1.2 tracks each limb alone; issue 7
+    /// item 6's swaps): in the natural look both legs (and both arms) wear
+    /// one colour, so where their images meet a block may match its twin's
+    /// limb as well as its own, and then it follows that limb for good.
+    /// When the two blocks' distal joints end within `twin_merge` block
+    /// widths of each other though their predictions lay further apart,
+    /// the one that moved further from its prediction took the other's
+    /// limb: it is held at its prediction, as an occluded limb is, and
+    /// judged low, so that it keeps out of its colour model and the
+    /// post-pass interpolates it. A user's block is never held.
+    fn guard_twins(&self, ctx: &Ctx, pair: [usize; 2], found: &mut [Found]) {
+        let [Found::Block {
+            block: a,
+            how: ha,
+            predicted: pa,
+            ..
+        }, Found::Block {
+            block: b,
+            how: hb,
+            predicted: pb,
+            ..
+        }] = *found
+        else {
+            return;
+        };
+        let near = ctx.params.twin_merge * a.n.max(b.n);
+        if a.distal().distance(b.distal()) >= near || pa.distal().distance(pb.distal()) < near {
+            return;
+        }
+        let dev = |x: &Block, p: &Block, h: How| {
+            if h == How::Fixed {
+                -1.0
+            } else {
+                x.distal().distance(p.distal())
+            }
+        };
+        let k = if dev(&a, &pa, ha) >= dev(&b, &pb, hb) {
+            0
+        } else {
+            1
+        };
+        let Found::Block { how, predicted, .. } = found[k] else {
+            return;
+        };
+        if how == How::Fixed {
+            return;
+        }
+        let mut block = predicted;
+        block.m = block.m.max(ctx.params.min_m_px);
+        let d = ctx.score(&self.bones[pair[k]].model, &block).d;
+        found[k] = Found::Block {
+            block,
+            d,
+            how: How::Held,
+            predicted,
+        };
     }
 }
 
