@@ -16,7 +16,9 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use util::{fixture, render_natural, scratch, vbhas};
 use vbhas_eval::{eval_2d, Eval2dParams, Report2d};
-use vbhas_motion::{Correction, Corrections, JointState, Labels, Track2d, VBHAS16_JOINTS};
+use vbhas_motion::{
+    pixel_in_image, Correction, Corrections, JointState, Labels, Track2d, VBHAS16_JOINTS,
+};
 
 const CLIP: &str = "cmu-misc/131_03.bvh";
 const FRAMES: &str = "0:35";
@@ -144,8 +146,11 @@ fn short_clip_meets_the_accuracy_targets() {
 /// Over 75 frames of the same clip (the right leg's kick, the wrists
 /// crossing the shirt) the blocks keep their lengths (the seed-length
 /// search and length prior): before them these labels drifted to a mean
-/// of 5.94 px and PCK@10 0.835 (123 swaps), now 4.63 px and 0.888 (58).
-/// The targets do not hold this far yet.
+/// of 5.94 px and PCK@10 0.835 (123 swaps), now 4.60 px and 0.890 (57).
+/// The targets do not hold this far yet. Corrections stick: the
+/// oracle user of `tools/track_corrections.py` brings the clip to PCK@10
+/// ≥ 99 % with 40 corrections (18 rounds) now that a correction re-anchors
+/// every block it touches; before, 47 (21 rounds).
 #[test]
 fn seventy_five_frames_keep_the_limbs() {
     let dir = scratch();
@@ -163,6 +168,80 @@ fn seventy_five_frames_keep_the_limbs() {
     assert!(mean <= 5.0, "mean {mean:.2} px");
     assert!(s.pck10 >= 0.87, "PCK@10 {:.3}", s.pck10);
     assert_eq!(r.lost_frames, 0);
+    let (fixes, pck10) = oracle_corrections(&frames, &l, &truth, dir.path(), 25);
+    assert!(
+        pck10 >= 0.99 && fixes <= 44,
+        "{fixes} corrections reach PCK@10 {pck10:.3}"
+    );
+}
+
+/// The oracle user of `tools/track_corrections.py`: each round, on the
+/// earliest frame where a visible joint is over 10 px off, every joint over
+/// 5 px off is corrected to its true pixel, and the clip is tracked again;
+/// until PCK@10 ≥ 0.99 or `rounds` rounds. Returns the corrections used and
+/// the last PCK@10.
+fn oracle_corrections(
+    frames: &Path,
+    labels: &Path,
+    truth: &Track2d,
+    dir: &Path,
+    rounds: usize,
+) -> (usize, f64) {
+    let cam = &truth.cameras[0];
+    let size = cam.image_size.unwrap();
+    let mut fixes: Vec<Correction> = Vec::new();
+    let out = dir.join("oracle.track2d.json");
+    let path = dir.join("oracle.fixes.json");
+    for round in 0..=rounds {
+        let mut extra = Vec::new();
+        if !fixes.is_empty() {
+            let doc = Corrections {
+                corrections: fixes.clone(),
+            };
+            write(&path, doc.to_json().unwrap());
+            extra = vec!["--fix", path.to_str().unwrap()];
+        }
+        track(frames, labels, &out, &extra).success();
+        let result = read_track(&out);
+        let pck10 = eval_visible(truth, &result).summary.pck10;
+        if pck10 >= 0.99 || round == rounds {
+            return (fixes.len(), pck10);
+        }
+        let at: Vec<usize> = truth
+            .joints
+            .iter()
+            .map(|n| result.joint_index(n).unwrap())
+            .collect();
+        let off = |k: usize, j: usize| match result.cameras[0].frames[k].px[at[j]] {
+            Some(q) => {
+                let p = cam.frames[k].px[j].unwrap();
+                (p[0] - q[0]).hypot(p[1] - q[1])
+            }
+            None => f64::INFINITY,
+        };
+        let seen = |k: usize, j: usize| {
+            cam.frames[k].px[j].is_some() && cam.frames[k].state[j] == JointState::Ok
+        };
+        let Some(k) =
+            (0..cam.frames.len()).find(|&k| (0..at.len()).any(|j| seen(k, j) && off(k, j) > 10.0))
+        else {
+            return (fixes.len(), pck10);
+        };
+        for j in (0..at.len()).filter(|&j| seen(k, j) && off(k, j) > 5.0) {
+            let p = cam.frames[k].px[j].unwrap();
+            let name = &truth.joints[j];
+            let done = fixes.iter().any(|f| f.frame == k && &f.joint == name);
+            if !done && pixel_in_image(p, size) {
+                fixes.push(Correction {
+                    frame: k,
+                    joint: name.clone(),
+                    x: p[0],
+                    y: p[1],
+                });
+            }
+        }
+    }
+    unreachable!("the last round returns")
 }
 
 /// A correction is imposed exactly (state ok, reliability 1) and the
