@@ -148,21 +148,6 @@ impl HeadKalman {
         let ikh = Mat6::identity() - k * self.h;
         self.c = ikh * self.c * ikh.transpose() + k * self.r * k.transpose();
     }
-
-    /// Puts the position at `p` (a user correction of the head, spec 02
-    /// §3.1), keeping velocity and acceleration, and resets the position
-    /// variance to its start value.
-    pub fn reset_position(&mut self, p: DVec2, params: &KalmanParams) {
-        self.s[0] = p.x;
-        self.s[1] = p.y;
-        for a in 0..2 {
-            for b in 0..6 {
-                self.c[(a, b)] = 0.0;
-                self.c[(b, a)] = 0.0;
-            }
-            self.c[(a, a)] = params.c0_diag[0];
-        }
-    }
 }
 
 #[cfg(test)]
