@@ -1242,8 +1242,9 @@ impl State {
                         records.push(self.accept(bone, block, d, how, frame, params));
                         // A block hung from a corrected joint starts again
                         // from this frame too: the user saw it and left it
-                        // as it is.
-                        if how != How::Fixed && fixes.contains_key(&BONES[bone].anchor) {
+                        // as it is (unless the twin guard held it, as it
+                        // took the other limb).
+                        if how == How::Searched && fixes.contains_key(&BONES[bone].anchor) {
                             self.bones[bone].reanchor(frame, depth, params);
                         }
                     }
