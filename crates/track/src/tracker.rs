@@ -1853,6 +1853,28 @@ mod tests {
         assert_eq!(seed_caps(&p, Some(&l))[hip], 0.0);
     }
 
+    /// The twin guard pairs exactly the four limb bones with their right
+    /// twins, each right after its left one (trunk pairs such as the hips
+    /// are not limbs).
+    #[test]
+    fn twins_are_the_limb_pairs() {
+        let pairs: Vec<(usize, usize)> = (1..BONES.len())
+            .flat_map(|l| (1..BONES.len()).map(move |r| (l, r)))
+            .filter(|&(l, r)| is_left_of(l, r))
+            .collect();
+        let want: Vec<(usize, usize)> = [L_ELBOW, L_WRIST, L_KNEE, L_ANKLE]
+            .iter()
+            .map(|&j| (bone_of(j), bone_of(j) + 1))
+            .collect();
+        assert_eq!(pairs, want);
+        for (l, r) in pairs {
+            assert_eq!(
+                VBHAS16_JOINTS[BONES[r].distal],
+                VBHAS16_JOINTS[BONES[l].distal].replace("L_", "R_")
+            );
+        }
+    }
+
     /// The head's length band must be ordered and positive.
     #[test]
     fn head_scale_is_checked() {
