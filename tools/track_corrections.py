@@ -3,7 +3,8 @@
 (issue 7 item 3): an oracle user who, each round, looks at the earliest frame
 where some visible joint is more than 10 px off and corrects every joint
 over 5 px there to its true pixel; then re-tracks. Stops at the target or
-after --rounds rounds, and prints the corrections used.
+after --rounds rounds (250: the full clips of the report need 100 to 150),
+and prints the corrections used.
 
     tools/track_report.sh && tools/track_corrections.py /tmp/track-report/131_01
 """
@@ -12,7 +13,7 @@ import argparse, json, math, os, subprocess, sys
 ap = argparse.ArgumentParser()
 ap.add_argument("clip", help="a clip folder of tools/track_report.sh")
 ap.add_argument("--vbhas", default=os.environ.get("VBHAS", "target/release/vbhas"))
-ap.add_argument("--rounds", type=int, default=25)
+ap.add_argument("--rounds", type=int, default=250)
 ap.add_argument("--target", type=float, default=0.99)
 a = ap.parse_args()
 d = a.clip
