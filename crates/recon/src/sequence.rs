@@ -94,26 +94,22 @@ const SPLIT_GROUPS: [&[(usize, usize)]; 6] = [
 /// choice also weighs when the prior is on.
 const PELVIS_GROUP: usize = 0;
 
-/// Whether `joint` is placed when the `bit`-th member of `group` is: a key
-/// joint, a joint of an earlier group, or an earlier member.
-fn placed(joint: usize, group: &[(usize, usize)], bit: usize) -> bool {
+/// Whether `joint` is placed when the `bit`-th member of `group` is, the
+/// groups `before` it lifted already: a key joint, a joint of an earlier
+/// group, or an earlier member.
+fn placed(
+    joint: usize,
+    before: &[&[(usize, usize)]],
+    group: &[(usize, usize)],
+    bit: usize,
+) -> bool {
     if KEY_JOINTS.contains(&joint) {
         return true;
     }
     if let Some(i) = group.iter().position(|&(c, _)| c == joint) {
         return i < bit;
     }
-    let earlier = |list: &[&[(usize, usize)]]| {
-        let gi = list.iter().position(|g| std::ptr::eq(*g, group))?;
-        Some(
-            list[..gi]
-                .iter()
-                .any(|g| g.iter().any(|&(c, _)| c == joint)),
-        )
-    };
-    earlier(&GROUPS)
-        .or_else(|| earlier(&SPLIT_GROUPS))
-        .unwrap_or(false)
+    before.iter().any(|g| g.iter().any(|&(c, _)| c == joint))
 }
 
 /// The elbow's hinge `[O]`, a joint limit the book's rules leave out: the
@@ -485,7 +481,8 @@ fn key_path_with_pelvis(
                 p[jk] = *x;
             }
             let m = Some(&marginals[PELVIS_GROUP]);
-            let g = group_candidates(obs, model, params, sigma_acc, m, k, group, &p);
+            let before = &GROUPS[..PELVIS_GROUP];
+            let g = group_candidates(obs, model, params, sigma_acc, m, k, before, group, &p);
             for (pose, u) in g.poses.iter().zip(&g.unary) {
                 let joints = KEY_JOINTS.iter().chain(group.iter().map(|(c, _)| c));
                 ck.push(joints.map(|&jn| pose[jn]).collect());
@@ -528,7 +525,8 @@ fn lift_groups(
         let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
         for (k, pk) in pts.iter().enumerate() {
             let m = marginals.map(|m| &m[gi]);
-            let c = group_candidates(obs, model, params, sigma_acc, m, k, group, pk);
+            let before = &groups[..gi];
+            let c = group_candidates(obs, model, params, sigma_acc, m, k, before, group, pk);
             cands.push(
                 c.poses
                     .iter()
@@ -580,8 +578,8 @@ struct GroupCandidates {
     roots: Vec<u8>,
 }
 
-/// The candidates of `group` in frame `k` from the placed joints of `pk`
-/// (step 2): ray–sphere roots, a ray's miss, the anatomy rules, rigid
+/// The candidates of `group` in frame `k`, the groups `before` it lifted
+/// already, from the placed joints of `pk` (step 2): ray–sphere roots, a ray's miss, the anatomy rules, rigid
 /// distances to placed joints, the hinges' limits and the pose prior's
 /// marginal `prior` over the groups placed with this one.
 #[allow(clippy::too_many_arguments)]
@@ -592,6 +590,7 @@ fn group_candidates(
     sigma_acc: f64,
     prior: Option<&Marginal>,
     k: usize,
+    before: &[&[(usize, usize)]],
     group: &[(usize, usize)],
     pk: &[DVec3; 16],
 ) -> GroupCandidates {
@@ -638,7 +637,7 @@ fn group_candidates(
                 } else {
                     continue;
                 };
-                if other == known || !placed(other, group, bit) {
+                if other == known || !placed(other, before, group, bit) {
                     continue;
                 }
                 let r = ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
