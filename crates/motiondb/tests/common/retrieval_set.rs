@@ -1,13 +1,14 @@
 //! The labelled retrieval set of issue 6 item 3, shared by the retrieval
 //! tests and the library benchmark: the Xia style clips (content from the
 //! file name) and the action segments of CMU 86_01 and 86_09 cut at the
-//! hand-made cut points of `fixtures/cmu86/mocap.txt`, each with four
+//! hand-made cut points of `fixtures/cmu86/mocap.txt` (as its segtruth
+//! files hold them), each with four
 //! augmented copies (mirror, 20 % slower, 20 % faster, small noise) so every
 //! class has at least five members.
 
 use std::path::{Path, PathBuf};
 use vbhas_motion::{read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion};
-use vbhas_motiondb::{ClipFeatures, ANALYSIS_FPS};
+use vbhas_motiondb::{ClipFeatures, SegTruth, ANALYSIS_FPS};
 
 /// A file under the repository's fixtures.
 pub fn fixture(rel: &str) -> PathBuf {
@@ -40,27 +41,23 @@ fn xia_class(id: &str) -> &'static str {
     }
 }
 
-/// Hand-made segments `(label, [start, end))` of a CMU 86 trial, 0-based.
+/// Hand-made segments `(label, [start, end))` of a CMU 86 trial, 0-based:
+/// split at the hand cuts of its committed segtruth (made from
+/// `mocap.txt`; `tests/cmu86.rs` checks they agree), each labelled by the
+/// action it starts.
 pub fn cmu86_segments(trial: &str) -> Vec<(String, usize, usize)> {
-    let text = std::fs::read_to_string(fixture("cmu86/mocap.txt")).unwrap();
-    let mut lines = text.lines().map(str::trim);
-    lines.find(|l| *l == format!("86 {trial}")).unwrap();
-    let rows: Vec<(String, usize)> = lines
-        .take_while(|l| !l.is_empty())
-        .map(|l| {
-            let v: Vec<&str> = l.split_whitespace().collect();
-            (v[0].to_string(), v[2].parse::<usize>().unwrap())
-        })
-        .collect();
-    // Row k's cut `b` is the 1-based last frame of action k (Zhou's reader
-    // starts the next at 1-based b + 1), so 0-based it ends the half-open
-    // segment k; the last row's is the trial's length.
+    let path = fixture(&format!("cmu86/86_{trial}.segtruth.json"));
+    let truth = SegTruth::from_json(&std::fs::read(&path).unwrap()).unwrap();
+    let label = |l: &Option<String>| l.clone().expect("labelled transition");
     let mut out = Vec::new();
     let mut start = 0;
-    for (label, cut) in &rows {
-        out.push((label.clone(), start, *cut));
-        start = *cut;
+    for t in &truth.transitions {
+        let cut = t.cut.expect("hand cut");
+        out.push((label(&t.from), start, cut));
+        start = cut;
     }
+    let last = truth.transitions.last().map_or(&None, |t| &t.to);
+    out.push((label(last), start, truth.frames));
     out
 }
 
