@@ -230,9 +230,18 @@ fn ry(deg: f64) -> Matrix3<f64> {
     rotation_from_vector(&Vector3::new(0.0, deg.to_radians(), 0.0))
 }
 
-/// Angle between two rotations, radians.
+/// Angle between two rotations, radians: of `D = A·Bᵀ`, `atan2(|axis|, cos)`
+/// with `2·sin θ·axis` the skew part of `D` and `1 + 2·cos θ` its trace
+/// (closed form: nalgebra's `from_matrix` iterates, and this runs for every
+/// pair of poses found).
 fn angle_between(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
-    vector_from_rotation(&(a * b.transpose())).norm()
+    let d = a * b.transpose();
+    let skew = Vector3::new(
+        d[(2, 1)] - d[(1, 2)],
+        d[(0, 2)] - d[(2, 0)],
+        d[(1, 0)] - d[(0, 1)],
+    );
+    (0.5 * skew.norm()).atan2(0.5 * (d.trace() - 1.0))
 }
 
 /// The camera pose from the key joints' pixels `[L_Shoulder, R_Shoulder,
@@ -513,9 +522,11 @@ impl Problem {
     /// The six line residuals (eq. 2-20 in unit-normal form) and their
     /// Jacobian rows (the normals held fixed, as Lowe does).
     fn line_system(&self, r: &Matrix3<f64>, d: [f64; 3]) -> Option<(Vector6<f64>, Matrix6<f64>)> {
-        let proj: Vec<([f64; 2], [[f64; 6]; 2])> = (0..3)
-            .map(|i| self.lowe_project(r, d, i))
-            .collect::<Option<_>>()?;
+        let proj = [
+            self.lowe_project(r, d, 0)?,
+            self.lowe_project(r, d, 1)?,
+            self.lowe_project(r, d, 2)?,
+        ];
         let mut e = Vector6::zeros();
         let mut j = Matrix6::zeros();
         for (l, &(a, b)) in LINES.iter().enumerate() {
@@ -576,8 +587,11 @@ impl Problem {
                 }
             }
             // …then Levenberg–Marquardt with growing damping.
-            let jtj = j.transpose() * j;
-            let jte = j.transpose() * e;
+            let (jtj, jte) = if accepted.is_none() {
+                (j.transpose() * j, j.transpose() * e)
+            } else {
+                (Matrix6::zeros(), Vector6::zeros())
+            };
             let mut tries = 0;
             while accepted.is_none() && tries < 12 {
                 let damped = jtj + Matrix6::from_diagonal(&jtj.diagonal()) * lambda;
@@ -1125,6 +1139,18 @@ mod tests {
             }
         }
         Ok(())
+    }
+
+    #[test]
+    fn angle_between_rotations_is_the_turn_from_one_to_the_other() {
+        let axis = Vector3::new(0.3, -0.8, 0.5).normalize();
+        let base = rotation_from_vector(&Vector3::new(0.4, 1.1, -0.7));
+        for angle in [0.0, 1e-7, 0.3, 2.0, std::f64::consts::PI - 1e-3] {
+            let turned = rotation_from_vector(&(axis * angle)) * base;
+            let got = angle_between(&turned, &base);
+            assert!((got - angle).abs() < 1e-12, "{angle}: {got}");
+            assert!((angle_between(&base, &turned) - angle).abs() < 1e-12);
+        }
     }
 
     #[test]
