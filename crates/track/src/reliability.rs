@@ -40,6 +40,9 @@ pub fn chain(joint: usize) -> Vec<usize> {
     out
 }
 
+/// The most a low-reliability joint reads, as a fraction of `1/κ`.
+const HELD_BELOW: f64 = 0.99;
+
 /// The post-pass: interpolation of low runs, states, reliabilities, and
 /// the `track2d` document.
 pub(crate) fn finish(
@@ -68,6 +71,13 @@ pub(crate) fn finish(
                 .iter()
                 .map(|&b| records[t][b].reliability())
                 .fold(1.0, f64::min);
+            if bad[t] {
+                // A frame judged low reads below the report's threshold
+                // 1/κ even where its D is not above κ·D_ref: the twin guard
+                // holds a block at its prediction without a match, and its
+                // D there can be small. It ranks as the least doubtful low.
+                reliability[t][j] = reliability[t][j].min(HELD_BELOW / params.kappa);
+            }
             if user[t][j] {
                 reliability[t][j] = 1.0;
             }
@@ -178,6 +188,37 @@ mod tests {
             .collect();
         assert_eq!(c, ["L_Wrist", "L_Elbow", "L_Shoulder", "Chest", "Neck"]);
         assert_eq!(chain(11), [0]);
+    }
+
+    /// A block held at its prediction (low, though its `D` there is below
+    /// `D_ref`) reads below `1/κ`, so `--report` lists it; a reliable
+    /// block with the same `D` reads 1.
+    #[test]
+    fn a_held_block_reads_as_low() {
+        let n = 3;
+        let wrist = VBHAS16_JOINTS.iter().position(|n| *n == "L_Wrist").unwrap();
+        let forearm = bone_of(wrist);
+        let joints = vec![vec![Some(DVec2::new(5.0, 5.0)); 16]; n];
+        let records: Vec<Vec<BlockRecord>> = (0..n)
+            .map(|t| {
+                (0..15)
+                    .map(|b| BlockRecord {
+                        d: 0.01,
+                        low: b == forearm && t == 1,
+                        ..record(false)
+                    })
+                    .collect()
+            })
+            .collect();
+        let params = TrackParams::default();
+        let out = finish(joints, records, &vec![[false; 16]; n], [64, 48], &params);
+        let frames = &out.track2d.cameras[0].frames;
+        assert!(frames[1].reliability[wrist] < 1.0 / params.kappa);
+        assert_eq!(frames[0].reliability[wrist], 1.0);
+        let doubtful = crate::doubtful_frames(&out.track2d, 0, 1.0 / params.kappa);
+        assert_eq!(doubtful.len(), 1);
+        assert_eq!(doubtful[0].frame, 1);
+        assert_eq!(doubtful[0].joints[0].joint, "L_Wrist");
     }
 
     /// A low run of 3 frames on the left forearm between reliable frames is
