@@ -1,5 +1,8 @@
 //! Accuracy of both solvers on real CMU motions (issue 7 item 6): exact 2D,
-//! 2D with 2 px of noise, and the default skeleton with no focal length.
+//! 2D with 2 px of noise, and the default skeleton with no focal length
+//! (exact 2D and 2 px noise; there also `seq+len`, the sequence solver
+//! fitting the subject's proportions, `fit_lengths`, whose bone ratios
+//! against the truth's close the report).
 //! The sequence solver runs without its rigid stage (`seq-soft`) and with
 //! it (`sequence`, the default). Each result is also fitted to its skeleton
 //! and written as a BVH in centimetres, as `vbhas recon` does; that BVH,
@@ -110,7 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &'a Skeleton,
         &'a View,
     );
-    let cases: [Case; 3] = [
+    let cases: [Case; 4] = [
         (
             "exact 2D, true skeleton+camera",
             &sc.track,
@@ -126,6 +129,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &sc.view,
         ),
         (
+            "exact 2D, default skel, no f",
+            &sc.track,
+            &default_model,
+            &default_skeleton,
+            &fallback,
+        ),
+        (
             "2 px noise, default skel, no f",
             &noisy,
             &default_model,
@@ -137,18 +147,25 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         rigid: false,
         ..params.clone()
     };
+    let fit = ReconParams {
+        fit_lengths: true,
+        ..params.clone()
+    };
     let noise_only = args.iter().any(|a| a == "--noise-only");
+    let mut ratios = Vec::new();
     for (label, track, model, skeleton, view) in cases {
         if noise_only && !label.starts_with("2 px noise, true") {
             continue;
         }
+        let default_skel = label.contains("default skel");
         let obs = observations(track, None, view)?;
         for (solver, name, p) in [
             (Solver::Book, "book", &params),
             (Solver::Sequence, "seq-soft", &soft),
             (Solver::Sequence, "sequence", &params),
+            (Solver::Sequence, "seq+len", &fit),
         ] {
-            if noise_only && name != "sequence" {
+            if noise_only && name != "sequence" || !default_skel && name == "seq+len" {
                 continue;
             }
             let t0 = std::time::Instant::now();
@@ -157,8 +174,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let world = rec.world_points(view);
             let result = joints(&world, fps);
             let r = eval_3d(&truth, &result, None)?;
-            // What `vbhas recon -o x.bvh` writes, read back.
-            let fitted = fit_vbhas16(skeleton, &world, 1.0 / fps)?;
+            // What `vbhas recon -o x.bvh` writes, read back: on the
+            // fitted lengths when they were fitted.
+            let fitted_skeleton = if name == "seq+len" {
+                ratios.push((label, rec.fitted.clone().unwrap_or(model.clone())));
+                rec.fitted.as_ref().unwrap_or(model).apply_to(skeleton)?
+            } else {
+                skeleton.clone()
+            };
+            let fitted = fit_vbhas16(&fitted_skeleton, &world, 1.0 / fps)?;
             let bvh = parse_bvh(&bvh_bytes(&fitted.with_unit(Unit::Cm)), Default::default())?;
             let from_bvh = Joints3d::from_motion(&bvh, None)?;
             let b = eval_3d(&truth, &from_bvh, None)?;
@@ -182,5 +206,61 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
         }
     }
+    // Proportions: each bone pair's length over the truth's, both scaled
+    // to the same summed length of the 15 bones.
+    let norm = |m: &BodyModel| -> Vec<f64> {
+        let b = &m.bone;
+        let total: f64 = b.iter().sum();
+        PAIRS
+            .iter()
+            .map(|&(l, r)| (b[l] + b[r]) / total)
+            .chain([m.rigid[15] / total, m.rigid[18] / total])
+            .collect()
+    };
+    let t = norm(&sc.model);
+    let show = |what: &str, m: &BodyModel| {
+        let v = norm(m);
+        // A bone the truth lacks (CMU's neck) has no ratio.
+        let q: Vec<Option<f64>> = v
+            .iter()
+            .zip(&t)
+            .map(|(a, b)| (*b > 1e-4).then(|| a / b))
+            .collect();
+        let known: Vec<f64> = q.iter().flatten().copied().collect();
+        let mean = known.iter().map(|x| (x - 1.0).abs()).sum::<f64>() / known.len() as f64;
+        let cells: Vec<String> = q
+            .iter()
+            .map(|x| x.map_or("-".into(), |x| format!("{x:.3}")))
+            .collect();
+        println!(
+            "{what:<34} {} | mean |ratio-1| {:.1} %",
+            cells.join(" "),
+            100.0 * mean
+        );
+    };
+    println!(
+        "bone ratios over the truth's (sums of bones equal): hips spine thigh shank neck shoulder head upper-arm forearm | shoulder width, hip width"
+    );
+    show("default skeleton", &default_model);
+    for (label, m) in &ratios {
+        show(&format!("fitted, {label}"), m);
+    }
     Ok(())
 }
+
+/// The left and right joint of each length group (the same joint twice
+/// for the spine, neck and head).
+const PAIRS: [(usize, usize); 9] = {
+    use vbhas_motion::v16 as j;
+    [
+        (j::L_HIP, j::R_HIP),
+        (j::CHEST, j::CHEST),
+        (j::L_KNEE, j::R_KNEE),
+        (j::L_ANKLE, j::R_ANKLE),
+        (j::NECK, j::NECK),
+        (j::L_SHOULDER, j::R_SHOULDER),
+        (j::HEAD, j::HEAD),
+        (j::L_ELBOW, j::R_ELBOW),
+        (j::L_WRIST, j::R_WRIST),
+    ]
+};

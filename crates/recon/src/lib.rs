@@ -73,6 +73,7 @@ mod anatomy;
 mod banded;
 mod error;
 mod key_depths;
+mod lengths;
 mod model;
 mod multiview;
 mod observe;

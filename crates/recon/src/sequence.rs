@@ -34,6 +34,7 @@
 use crate::anatomy::violates;
 use crate::banded::BandSolver;
 use crate::key_depths::key_depths;
+use crate::lengths::{BoneLengths, LENGTH_GROUPS};
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
 use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_PREFIXES};
@@ -276,7 +277,7 @@ pub fn reconstruct_sequence(
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let smoothed = smooth(raw);
     // Steps 1–2 with these parameters' root choices.
-    let choose = |p: &ReconParams| -> Result<Reconstruction> {
+    let choose_with = |p: &ReconParams, model: &BodyModel| -> Result<Reconstruction> {
         // The two are independent: one core each.
         let (a, b) = rayon::join(
             || lift(raw, raw, view, model, p),
@@ -285,6 +286,21 @@ pub fn reconstruct_sequence(
         let (a, b) = (a?, b?);
         Ok(if b.1 < a.1 { b.0 } else { a.0 })
     };
+    let plain = ReconParams {
+        prior_weight: 0.0,
+        ..params.clone()
+    };
+    // 0. The subject's proportions, when asked: lifted and refined with
+    //    the bone lengths free ([`crate::lengths`]), re-lifted with what
+    //    that found; the solver then runs on the fitted skeleton.
+    let fitted;
+    let model = if params.fit_lengths {
+        fitted = fit_lengths(raw, model, params, sigma_acc, |m| choose_with(&plain, m))?;
+        &fitted
+    } else {
+        model
+    };
+    let choose = |p: &ReconParams| choose_with(p, model);
     // 3. Refinement of the whole sequence; its cost.
     let refined = |mut rec: Reconstruction| {
         let c = refine(raw, model, params, sigma_acc, &mut rec.camera_points);
@@ -297,10 +313,6 @@ pub fn reconstruct_sequence(
     // kinks at the crossings, so a prior that prefers a mirror of a pose
     // it never saw cannot spoil it; with noise the prior's lift often
     // lands in a basin of lower cost (`crates/recon/README.md`).
-    let plain = ReconParams {
-        prior_weight: 0.0,
-        ..params.clone()
-    };
     let mut rec = if params.prior_lift && params.prior_weight > 0.0 {
         let (a, b) = rayon::join(|| choose(params), || choose(&plain));
         let (a, b) = (a?, b?);
@@ -328,7 +340,44 @@ pub fn reconstruct_sequence(
         crate::rigid::refine_rigid(raw, model, params, &mut rec.camera_points)?;
     }
     rec.log.reprojection_rms_px = reprojection_rms_px(raw, &rec.camera_points);
+    if params.fit_lengths {
+        rec.fitted = Some(model.clone());
+    }
     Ok(rec)
+}
+
+/// Rounds of [`fit_lengths`] `[O]`.
+const LENGTH_ROUNDS: usize = 2;
+
+/// The subject's bone lengths from the clip: `LENGTH_ROUNDS` times, the
+/// clip lifted with the current model (`choose`) and refined with the
+/// lengths free. A clip of fewer than 3 frames has no motion to tell
+/// proportions by: `model` as it is.
+fn fit_lengths(
+    raw: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    choose: impl Fn(&BodyModel) -> Result<Reconstruction>,
+) -> Result<BodyModel> {
+    let mut lengths = BoneLengths::new(model)?;
+    let mut fitted = model.clone();
+    if raw.len() < 3 {
+        return Ok(fitted);
+    }
+    for _ in 0..LENGTH_ROUNDS {
+        let mut rec = choose(&fitted)?;
+        refine_with(
+            raw,
+            &fitted,
+            params,
+            sigma_acc,
+            &mut rec.camera_points,
+            Some(&mut lengths),
+        );
+        fitted = lengths.model(&lengths.scale)?;
+    }
+    Ok(fitted)
 }
 
 /// The solver's steps 1–2 with root choices made on `obs`; the result and
@@ -437,6 +486,7 @@ fn lift(
                 bone_m: model.bone,
                 reprojection_rms_px: rms,
             },
+            fitted: None,
         },
         cost,
     ))
@@ -1026,10 +1076,39 @@ fn refine(
     sigma_acc: f64,
     pts: &mut [[DVec3; 16]],
 ) -> f64 {
+    refine_with(obs, model, params, sigma_acc, pts, None)
+}
+
+/// [`refine`], with the bone lengths' scales as unknowns too when
+/// `lengths` is given ([`crate::lengths`]): the model is `lengths`'s, its
+/// scales are updated, and the cost returned includes their prior.
+fn refine_with(
+    obs: &Observations,
+    model: &BodyModel,
+    params: &ReconParams,
+    sigma_acc: f64,
+    pts: &mut [[DVec3; 16]],
+    mut lengths: Option<&mut BoneLengths>,
+) -> f64 {
     let n = pts.len();
     let w = Weights::new(obs, params, sigma_acc);
     let m = 48;
     let mm = m * m;
+    // With lengths free: the current model and, per iteration, the
+    // scales' columns of JᵀJ (`hxs`, one frame-major column per group),
+    // their own block and gradient.
+    let mut fitted = match &lengths {
+        Some(l) => l.model(&l.scale).unwrap_or_else(|_| model.clone()),
+        None => model.clone(),
+    };
+    let nl = if lengths.is_some() { LENGTH_GROUPS } else { 0 };
+    let mut hxs = vec![0.0; nl * n * m];
+    let mut ycols = vec![0.0; nl * n * m];
+    let mut hss = [[0.0; LENGTH_GROUPS]; LENGTH_GROUPS];
+    let mut gs = [0.0; LENGTH_GROUPS];
+    let prior_cost = |l: &Option<&mut BoneLengths>, s: &[f64; LENGTH_GROUPS]| {
+        l.as_ref().map_or(0.0, |l| l.prior_cost(s))
+    };
     let wa2 = w.acc * w.acc;
     // The acceleration part of JᵀJ: scalars per frame pair.
     let mut acc_diag = vec![0.0; n];
@@ -1050,9 +1129,11 @@ fn refine(
     let mut step = vec![0.0; n * m];
     let mut trial = pts.to_vec();
     let mut band = BandSolver::new(n, m);
-    let mut current = cost(obs, model, &w, pts);
+    let mut scale = lengths.as_ref().map_or([0.0; LENGTH_GROUPS], |l| l.scale);
+    let mut current = cost(obs, &fitted, &w, pts) + prior_cost(&lengths, &scale);
     let mut lambda = 1e-4;
     for _ in 0..params.refine_iterations {
+        let model = &fitted;
         hess.fill(0.0);
         g.fill(0.0);
         for (k, (h, gk)) in hess
@@ -1140,6 +1221,9 @@ fn refine(
                 h[i * m + i] += acc_diag[k];
             }
         }
+        if let Some(l) = &lengths {
+            length_terms(l, &scale, model, &w, pts, &mut hxs, &mut hss, &mut gs);
+        }
         let mut accepted = false;
         for _ in 0..6 {
             let damped = band.factor(&o1, &o2, |k, out| {
@@ -1157,6 +1241,20 @@ fn refine(
                 *s = -gi;
             }
             band.solve(&mut step);
+            let mut trial_scale = scale;
+            if nl > 0 {
+                let Some(ds) = schur_step(&band, &hxs, &mut ycols, &hss, &gs, lambda, &mut step)
+                else {
+                    lambda *= 10.0;
+                    continue;
+                };
+                for (t, d) in trial_scale.iter_mut().zip(ds) {
+                    *t += d;
+                }
+                trial_scale = lengths
+                    .as_ref()
+                    .map_or(trial_scale, |l| l.clamp(trial_scale));
+            }
             for (t, p) in trial.iter_mut().zip(pts.iter()) {
                 *t = *p;
             }
@@ -1166,9 +1264,25 @@ fn refine(
                     *x += DVec3::new(step[o], step[o + 1], step[o + 2]);
                 }
             }
-            let c = cost(obs, model, &w, &trial);
+            let trial_model = match &lengths {
+                Some(l) => match l.model(&trial_scale) {
+                    Ok(tm) => Some(tm),
+                    Err(_) => {
+                        lambda *= 10.0;
+                        continue;
+                    }
+                },
+                None => None,
+            };
+            let c = cost(obs, trial_model.as_ref().unwrap_or(model), &w, &trial)
+                + prior_cost(&lengths, &trial_scale);
             if c < current {
                 pts.copy_from_slice(&trial);
+                if let (Some(tm), Some(l)) = (trial_model, lengths.as_deref_mut()) {
+                    scale = trial_scale;
+                    l.scale = scale;
+                    fitted = tm;
+                }
                 let gain = (current - c) / current.max(1e-300);
                 current = c;
                 lambda = (lambda * 0.3).max(1e-9);
@@ -1185,6 +1299,108 @@ fn refine(
         }
     }
     current
+}
+
+/// The bone-length scales' parts of the normal equations at `scale`:
+/// `hxs` (their columns against the positions, one frame-major column per
+/// group), `hss` and `gs` (their own block and gradient, the prior's
+/// included), for the rigid residuals `|pₐ − p_b| − d_q(scale)`.
+#[allow(clippy::too_many_arguments)]
+fn length_terms(
+    l: &BoneLengths,
+    scale: &[f64; LENGTH_GROUPS],
+    model: &BodyModel,
+    w: &Weights,
+    pts: &[[DVec3; 16]],
+    hxs: &mut [f64],
+    hss: &mut [[f64; LENGTH_GROUPS]; LENGTH_GROUPS],
+    gs: &mut [f64; LENGTH_GROUPS],
+) {
+    let m = 48;
+    let nm = pts.len() * m;
+    hxs.fill(0.0);
+    *hss = [[0.0; LENGTH_GROUPS]; LENGTH_GROUPS];
+    *gs = [0.0; LENGTH_GROUPS];
+    let dd = l.rigid_partials(scale);
+    let b2 = w.bone * w.bone;
+    for (k, p) in pts.iter().enumerate() {
+        for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+            let dl = model.rigid[q];
+            if dl < ZERO_BONE_M {
+                continue;
+            }
+            let v = p[a] - p[b];
+            let len = v.length().max(1e-12);
+            let u = v / len;
+            let res = len - dl;
+            for g in 0..LENGTH_GROUPS {
+                // ∂r/∂scale_g of r = |pₐ − p_b| − d_q.
+                let js = -dd[q][g];
+                if js == 0.0 {
+                    continue;
+                }
+                let col = &mut hxs[g * nm + k * m..g * nm + (k + 1) * m];
+                for i in 0..3 {
+                    col[3 * a + i] += b2 * u[i] * js;
+                    col[3 * b + i] -= b2 * u[i] * js;
+                }
+                gs[g] += b2 * js * res;
+                for h in 0..LENGTH_GROUPS {
+                    hss[g][h] -= b2 * js * dd[q][h];
+                }
+            }
+        }
+    }
+    for (r, grad) in l.prior_residuals(scale) {
+        for g in 0..LENGTH_GROUPS {
+            gs[g] += grad[g] * r;
+            for h in 0..LENGTH_GROUPS {
+                hss[g][h] += grad[g] * grad[h];
+            }
+        }
+    }
+}
+
+/// The Schur complement on the length scales: with `band` factoring the
+/// positions' damped block `A` and `step` holding `−A⁻¹g`, solves
+/// `(H_ss − H_sxA⁻¹H_xs)·Δs = −g_s − H_sx·step` (H_ss damped by `lambda`),
+/// makes `step` the positions' part `step − A⁻¹H_xs·Δs` and returns `Δs`;
+/// `None` when the complement is not positive definite.
+fn schur_step(
+    band: &BandSolver,
+    hxs: &[f64],
+    ycols: &mut [f64],
+    hss: &[[f64; LENGTH_GROUPS]; LENGTH_GROUPS],
+    gs: &[f64; LENGTH_GROUPS],
+    lambda: f64,
+    step: &mut [f64],
+) -> Option<[f64; LENGTH_GROUPS]> {
+    let nm = step.len();
+    ycols.copy_from_slice(hxs);
+    for y in ycols.chunks_exact_mut(nm) {
+        band.solve(y);
+    }
+    let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut s = nalgebra::SMatrix::<f64, LENGTH_GROUPS, LENGTH_GROUPS>::zeros();
+    let mut rhs = nalgebra::SVector::<f64, LENGTH_GROUPS>::zeros();
+    for g in 0..LENGTH_GROUPS {
+        let hg = &hxs[g * nm..(g + 1) * nm];
+        for h in 0..LENGTH_GROUPS {
+            s[(g, h)] = hss[g][h] - dot(hg, &ycols[h * nm..(h + 1) * nm]);
+        }
+        s[(g, g)] += lambda * hss[g][g].max(1e-9);
+        rhs[g] = -gs[g] - dot(hg, step);
+    }
+    let ds = s.cholesky()?.solve(&rhs);
+    if !ds.iter().all(|d| d.is_finite()) {
+        return None;
+    }
+    for (g, y) in ycols.chunks_exact(nm).enumerate() {
+        for (x, yi) in step.iter_mut().zip(y) {
+            *x -= yi * ds[g];
+        }
+    }
+    Some(std::array::from_fn(|g| ds[g]))
 }
 
 #[cfg(test)]
@@ -1269,5 +1485,201 @@ mod tests {
         };
         refine(&one, &sc.model, &params, 0.1, &mut pts);
         assert!(pts[0][j::L_ANKLE].distance(truth[j::L_ANKLE]) < 1e-6);
+    }
+}
+
+#[cfg(test)]
+mod length_tests {
+    use super::*;
+    use crate::observe::observations;
+    use crate::synth::{scene, Scene};
+    use vbhas_motion::{fit_vbhas16, read_bvh, vbhas16_skeleton, BvhReadOptions, Unit};
+
+    fn clip(frames: usize) -> Scene {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/cmu-misc/131_01.bvh"
+        );
+        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
+            .and_then(|m| m.resample(30.0))
+            .and_then(|m| m.slice(0, frames))
+            .expect("fixture");
+        scene(&motion, 4.0, 0.0, 50.0).expect("scene")
+    }
+
+    fn default_model() -> BodyModel {
+        BodyModel::from_skeleton(&vbhas16_skeleton(1.75, Unit::M).expect("skeleton"))
+            .expect("model")
+    }
+
+    /// Standing height of a vbhas16 rest pose (head over ankle).
+    fn height(m: &BodyModel) -> f64 {
+        let o = &m.offsets;
+        (o[j::CHEST] + o[j::NECK] + o[j::HEAD] - o[j::L_HIP] - o[j::L_KNEE] - o[j::L_ANKLE]).y
+    }
+
+    /// Each bone's share of the summed bones, fitted over true; the neck,
+    /// which CMU's skeleton lacks, left out.
+    fn ratios(fitted: &BodyModel, truth: &BodyModel) -> Vec<f64> {
+        let (sf, st): (f64, f64) = (fitted.bone.iter().sum(), truth.bone.iter().sum());
+        (1..16)
+            .filter(|&k| k != j::NECK)
+            .map(|k| (fitted.bone[k] / sf) / (truth.bone[k] / st))
+            .collect()
+    }
+
+    #[test]
+    fn rigid_partials_match_finite_differences() {
+        let l = BoneLengths::new(&default_model()).expect("lengths");
+        let at = l.scale;
+        let dd = l.rigid_partials(&at);
+        let h = 1e-6;
+        for g in 0..LENGTH_GROUPS {
+            let (mut up, mut down) = (at, at);
+            up[g] += h;
+            down[g] -= h;
+            let (mu, md) = (l.model(&up).expect("up"), l.model(&down).expect("down"));
+            for (q, d) in dd.iter().enumerate() {
+                let fd = (mu.rigid[q] - md.rigid[q]) / (2.0 * h);
+                assert!(
+                    (fd - d[g]).abs() < 1e-6,
+                    "pair {q}, unknown {g}: {fd} against {}",
+                    d[g]
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn lengths_free_recover_the_proportions_from_the_points() {
+        // Exact 2D of 131_01 and its true positions (scaled to the
+        // default skeleton's height, the size the fit holds), refined
+        // from the default skeleton's proportions with the lengths free:
+        // the clip's 2D and rigid distances pull them to the truth's.
+        let sc = clip(120);
+        let (r, t) = sc.view.cam_from_world();
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let start = default_model();
+        let f = height(&start) / height(&sc.model);
+        let mut pts: Vec<[DVec3; 16]> = sc
+            .truth
+            .iter()
+            .map(|p| p.map(|x| (r * x + t) * f))
+            .collect();
+        let params = ReconParams {
+            refine_iterations: 50,
+            ..ReconParams::default()
+        };
+        let sigma_acc = params.accel_mps2 / (obs.fps * obs.fps);
+        let before = ratios(&start, &sc.model);
+        let mut held = pts.clone();
+        refine(&obs, &start, &params, sigma_acc, &mut held);
+        let mut l = BoneLengths::new(&start).expect("lengths");
+        refine_with(&obs, &start, &params, sigma_acc, &mut pts, Some(&mut l));
+        let fitted = l.model(&l.scale).expect("model");
+        let after = ratios(&fitted, &sc.model);
+        let worst = |v: &[f64]| v.iter().map(|x| (x - 1.0).abs()).fold(0.0, f64::max);
+        let mean = |v: &[f64]| v.iter().map(|x| (x - 1.0).abs()).sum::<f64>() / v.len() as f64;
+        assert!(
+            worst(&after) < 0.1 && mean(&after) < 0.035 && mean(&before) > 0.1,
+            "before {before:.3?}, after {after:.3?}"
+        );
+        let joints = |pts: &[[DVec3; 16]]| vbhas_eval::Joints3d {
+            fps: 30.0,
+            names: vbhas_motion::VBHAS16_JOINTS
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            parents: vbhas_motion::VBHAS16_PARENTS.to_vec(),
+            frames: pts
+                .iter()
+                .map(|p| p.iter().map(|&x| Some(x)).collect())
+                .collect(),
+        };
+        let cam_truth: Vec<[DVec3; 16]> = sc.truth.iter().map(|p| p.map(|x| r * x + t)).collect();
+        let pa = |p: &[[DVec3; 16]]| {
+            vbhas_eval::eval_3d(&joints(&cam_truth), &joints(p), None)
+                .expect("eval")
+                .pa_mpjpe_mm
+                .expect("PA")
+        };
+        let (pa_free, pa_held) = (pa(&pts), pa(&held));
+        // Measured: ratios worst 8.6 % off (the head: CMU's has no neck
+        // below it), mean 2.6 %, from 26.9 % / 13.5 %; PA-MPJPE 21.1 mm
+        // against 70.0 with the default lengths held.
+        assert!(
+            pa_free < 30.0 && pa_held > 50.0,
+            "PA-MPJPE {pa_free:.1} mm free, {pa_held:.1} held"
+        );
+    }
+
+    #[test]
+    fn a_degenerate_clip_keeps_finite_proportions() {
+        let sc = clip(30);
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let start = default_model();
+        let params = ReconParams {
+            fit_lengths: true,
+            ..ReconParams::default()
+        };
+        // One frame: no motion to tell proportions by, the model as given.
+        let one = Observations {
+            rays: vec![obs.rays[0]],
+            pixels: vec![obs.pixels[0]],
+            weight: vec![obs.weight[0]],
+            ..obs.clone()
+        };
+        let rec = reconstruct_sequence(&one, &sc.view, &start, &params).expect("one frame");
+        assert_eq!(rec.fitted.as_ref(), Some(&start));
+        // Thirty identical frames: fitted, finite, within the bounds.
+        let still = Observations {
+            rays: vec![obs.rays[0]; 30],
+            pixels: vec![obs.pixels[0]; 30],
+            weight: vec![obs.weight[0]; 30],
+            ..obs.clone()
+        };
+        let rec = reconstruct_sequence(&still, &sc.view, &start, &params).expect("still clip");
+        let fitted = rec.fitted.expect("fitted");
+        let h = height(&start);
+        for k in 1..16 {
+            let b = fitted.bone[k];
+            assert!(
+                b.is_finite() && b < 0.4 * h,
+                "{}: {b}",
+                vbhas_motion::VBHAS16_JOINTS[k]
+            );
+        }
+        assert!(rec.camera_points.iter().flatten().all(|x| x.is_finite()));
+    }
+
+    #[test]
+    fn the_fitted_skeleton_reproduces_the_points() {
+        // The BVH that `vbhas recon` writes without --skeleton is fitted on
+        // the fitted lengths, which the rigid stage keeps exactly.
+        let sc = clip(40);
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let skeleton = vbhas16_skeleton(1.75, Unit::Cm).expect("skeleton");
+        let start = BodyModel::from_skeleton(&skeleton).expect("model");
+        let params = ReconParams {
+            fit_lengths: true,
+            ..ReconParams::default()
+        };
+        let rec = reconstruct_sequence(&obs, &sc.view, &start, &params).expect("recon");
+        let fitted = rec.fitted.as_ref().expect("fitted");
+        assert_ne!(fitted.bone, start.bone);
+        let world = rec.world_points(&sc.view);
+        let motion = fit_vbhas16(
+            &fitted.apply_to(&skeleton).expect("skeleton"),
+            &world,
+            1.0 / 30.0,
+        )
+        .expect("fit");
+        let again = crate::synth::truth_of(&motion).expect("fk").1;
+        let gap = again
+            .iter()
+            .zip(&world)
+            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| x.distance(*y)))
+            .fold(0.0, f64::max);
+        assert!(gap < 1e-3, "{gap} m");
     }
 }

@@ -102,6 +102,12 @@ pub struct ReconParams {
     /// which would put it under issue 7's 1,000 frames/s; the basin search
     /// judges its versions with the prior either way.
     pub prior_lift: bool,
+    /// Sequence solver: estimate the subject's proportions from the clip
+    /// (each left–right pair of bones' length, shared by every frame, the
+    /// standing height held, a weak prior towards the given skeleton's
+    /// proportions) before solving on them `[O]`: false; `vbhas recon`
+    /// sets it when no `--skeleton` is given.
+    pub fit_lengths: bool,
 }
 
 impl Default for ReconParams {
@@ -124,6 +130,7 @@ impl Default for ReconParams {
             flip_search: false,
             prior_weight: 0.3,
             prior_lift: false,
+            fit_lengths: false,
         }
     }
 }
@@ -232,6 +239,9 @@ pub struct Reconstruction {
     pub confidence: Vec<[f64; 16]>,
     /// The decisions.
     pub log: ReconLog,
+    /// The subject's model the solver fitted (`ReconParams::fit_lengths`),
+    /// which the positions keep; `None` when it took the given one.
+    pub fitted: Option<BodyModel>,
 }
 
 impl Reconstruction {
@@ -643,5 +653,6 @@ pub fn reconstruct_book(
             bone_m: model.bone,
             reprojection_rms_px: rms,
         },
+        fitted: None,
     })
 }

@@ -246,6 +246,11 @@ pub(crate) fn lift(
         rec.log.reprojection_rms_px,
         rec.log.decisions.len()
     ));
+    // Fitted proportions (`fit_lengths` in --params) are the skeleton's.
+    let skeleton = match &rec.fitted {
+        Some(m) => m.apply_to(&skeleton)?,
+        None => skeleton,
+    };
     let points = rec.to_points3d(&view, track.fps).to_json()?;
     let primary = if points_out {
         points.clone().into_bytes()

@@ -1,0 +1,241 @@
+//! The subject's proportions as unknowns of the sequence refinement `[O]`
+//! (`ReconParams::fit_lengths`), beyond the book, which takes its bone
+//! lengths as given (spec 02 §3.10).
+//!
+//! One camera cannot see the subject's size (every depth and length
+//! scaled together projects the same), but it sees proportions: a rigid
+//! bone seen over a clip in many orientations has one length that fits
+//! every frame's foreshortening. So the rest offsets become unknowns
+//! shared by every frame, left and right mirrored: each limb bone's and
+//! the head's length along its rest direction, and the two trunk bodies'
+//! shapes (the hips' offsets from the root, the shoulders' from the
+//! chest, in all three axes; the spine's and neck's heights), 13 in all.
+//! A gauge residual holds the standing height, a weak prior pulls each
+//! unknown to the starting skeleton's, and each stays within
+//! anthropometric bounds. The refinement solves for them with the
+//! positions by a Schur complement on these few unknowns, so its
+//! time-banded structure stays.
+
+use crate::model::{j, BodyModel, RIGID_PAIRS};
+use crate::ReconError;
+use crate::Result;
+use glam::DVec3;
+use vbhas_motion::VBHAS16_PARENTS;
+
+/// Unknowns: the hips' x (mirrored), y, z; the spine's y; thigh and
+/// shank; the neck's y; the shoulders' x (mirrored), y, z; head, upper
+/// arm, forearm.
+pub(crate) const LENGTH_GROUPS: usize = 13;
+
+/// A limb-like bone: its length along the rest direction.
+const LENGTH: u8 = 0;
+/// Along one axis, x mirrored for the right side.
+const AXIS: [u8; 3] = [1, 2, 3];
+
+/// Each unknown: its joints (left, then the mirrored right, if any), its
+/// kind, and its bounds as shares of the standing height `[O]`: adult
+/// segment lengths as fractions of height vary by well under ±30 %
+/// about the mean (Winter, *Biomechanics and Motor Control of Human
+/// Movement*, ch. 4); the trunk offsets' bounds are wider (skeletons put
+/// their hip and shoulder joints differently: CMU's shoulders sit at the
+/// neck's height, its neck base on the chest).
+const UNKNOWNS: [(usize, Option<usize>, u8, f64, f64); LENGTH_GROUPS] = [
+    (j::L_HIP, Some(j::R_HIP), AXIS[0], 0.02, 0.09),
+    (j::L_HIP, Some(j::R_HIP), AXIS[1], -0.09, 0.0),
+    (j::L_HIP, Some(j::R_HIP), AXIS[2], -0.05, 0.05),
+    (j::CHEST, None, AXIS[1], 0.10, 0.25),
+    (j::L_KNEE, Some(j::R_KNEE), LENGTH, 0.17, 0.31),
+    (j::L_ANKLE, Some(j::R_ANKLE), LENGTH, 0.17, 0.31),
+    (j::NECK, None, AXIS[1], 0.003, 0.15),
+    (j::L_SHOULDER, Some(j::R_SHOULDER), AXIS[0], 0.06, 0.14),
+    (j::L_SHOULDER, Some(j::R_SHOULDER), AXIS[1], 0.02, 0.15),
+    (j::L_SHOULDER, Some(j::R_SHOULDER), AXIS[2], -0.05, 0.05),
+    (j::HEAD, None, LENGTH, 0.08, 0.25),
+    (j::L_ELBOW, Some(j::R_ELBOW), LENGTH, 0.13, 0.24),
+    (j::L_WRIST, Some(j::R_WRIST), LENGTH, 0.10, 0.19),
+];
+
+/// Spread of the prior on each unknown `[O]`: weak, 2 % of the height
+/// (3.5 cm at 1.75 m).
+const PRIOR_SHARE: f64 = 0.02;
+
+/// Where a depth offset of zero starts, a share of the height `[O]`.
+const Z_KICK: f64 = 0.005;
+
+/// Weight of the height gauge, per unit of relative height change: stiff,
+/// so the size stays the starting skeleton's.
+const GAUGE_WEIGHT: f64 = 1e4;
+
+/// The unknowns and what the residuals need of them.
+#[derive(Debug, Clone)]
+pub(crate) struct BoneLengths {
+    /// The starting skeleton's offsets (the root's and any joint no
+    /// unknown moves keep theirs).
+    base: [DVec3; 16],
+    /// `∂ offset(k) / ∂ θ_g`.
+    basis: [[DVec3; LENGTH_GROUPS]; 16],
+    /// Whether joint k's offset is the unknowns' (else `base`).
+    moved: [bool; 16],
+    /// `∂ rest(j) / ∂ θ_g`: the sum of joint j's chain's basis.
+    partial: [[DVec3; LENGTH_GROUPS]; 16],
+    /// `∂ height / ∂ θ_g` over the starting height.
+    height: [f64; LENGTH_GROUPS],
+    /// The starting values, metres.
+    start: [f64; LENGTH_GROUPS],
+    /// Bounds, metres.
+    lo: [f64; LENGTH_GROUPS],
+    hi: [f64; LENGTH_GROUPS],
+    /// `1 / σ` of the prior, per metre.
+    prior: f64,
+    /// The current unknowns, metres.
+    pub(crate) scale: [f64; LENGTH_GROUPS],
+}
+
+impl BoneLengths {
+    /// The unknowns at `model`'s offsets (a right side that is not the
+    /// left's mirror starts at their mean).
+    ///
+    /// # Errors
+    /// [`ReconError::Invalid`] when `model` has no standing height (head
+    /// not above the ankles in its rest pose).
+    pub(crate) fn new(model: &BodyModel) -> Result<BoneLengths> {
+        let mut basis = [[DVec3::ZERO; LENGTH_GROUPS]; 16];
+        let mut moved = [false; 16];
+        let mut start = [0.0; LENGTH_GROUPS];
+        for (g, &(l, r, kind, _, _)) in UNKNOWNS.iter().enumerate() {
+            let sides = [(l, 1.0), (r.unwrap_or(l), -1.0)];
+            let sides = &sides[..if r.is_some() { 2 } else { 1 }];
+            let mut sum = 0.0;
+            for &(k, mirror) in sides {
+                let o = model.offsets[k];
+                moved[k] = true;
+                if kind == LENGTH {
+                    basis[k][g] = o.normalize_or(DVec3::NEG_Y);
+                    sum += o.length();
+                } else {
+                    let a = (kind - 1) as usize;
+                    let sign = if a == 0 { mirror } else { 1.0 };
+                    let mut e = DVec3::ZERO;
+                    e[a] = sign;
+                    basis[k][g] = e;
+                    sum += sign * o[a];
+                }
+            }
+            start[g] = sum / sides.len() as f64;
+        }
+        let start_at = start;
+        let mut partial = [[DVec3::ZERO; LENGTH_GROUPS]; 16];
+        for k in 1..16 {
+            if let Some(p) = VBHAS16_PARENTS[k] {
+                partial[k] = partial[p];
+                for g in 0..LENGTH_GROUPS {
+                    partial[k][g] += basis[k][g];
+                }
+            }
+        }
+        let up: [f64; LENGTH_GROUPS] =
+            std::array::from_fn(|g| (partial[j::HEAD][g] - partial[j::L_ANKLE][g]).y);
+        let h0: f64 = up.iter().zip(&start).map(|(u, s)| u * s).sum();
+        if !(h0.is_finite() && h0 > 1e-3) {
+            return Err(ReconError::invalid(
+                "the skeleton's rest pose has no standing height (head above ankles along Y) to fit its proportions to",
+            ));
+        }
+        // Every rigid distance is even in a depth offset of zero (the
+        // default skeleton's hips and shoulders), so Gauss–Newton could
+        // not move it: it starts a little forward (its sign is a mirror
+        // the distances cannot tell).
+        let mut scale = start_at;
+        for (g, u) in UNKNOWNS.iter().enumerate() {
+            if u.2 == AXIS[2] && scale[g].abs() < Z_KICK * h0 {
+                scale[g] = Z_KICK * h0;
+            }
+        }
+        Ok(BoneLengths {
+            base: model.offsets,
+            basis,
+            moved,
+            partial,
+            height: up.map(|u| u / h0),
+            start,
+            lo: UNKNOWNS.map(|u| u.3 * h0),
+            hi: UNKNOWNS.map(|u| u.4 * h0),
+            prior: 1.0 / (PRIOR_SHARE * h0),
+            scale,
+        })
+    }
+
+    /// The model of the unknowns `scale`.
+    pub(crate) fn model(&self, scale: &[f64; LENGTH_GROUPS]) -> Result<BodyModel> {
+        BodyModel::from_offsets(std::array::from_fn(|k| {
+            if self.moved[k] {
+                (0..LENGTH_GROUPS)
+                    .map(|g| self.basis[k][g] * scale[g])
+                    .sum()
+            } else {
+                self.base[k]
+            }
+        }))
+    }
+
+    /// `∂ rigid_q / ∂ θ_g` of every pair of [`RIGID_PAIRS`] at `scale`.
+    pub(crate) fn rigid_partials(
+        &self,
+        scale: &[f64; LENGTH_GROUPS],
+    ) -> [[f64; LENGTH_GROUPS]; 21] {
+        let rest = |jn: usize| -> DVec3 {
+            (0..LENGTH_GROUPS)
+                .map(|g| self.partial[jn][g] * scale[g])
+                .sum()
+        };
+        RIGID_PAIRS.map(|(a, b)| {
+            let v = rest(a) - rest(b);
+            let len = v.length();
+            if len < 1e-12 {
+                return [0.0; LENGTH_GROUPS];
+            }
+            let u = v / len;
+            std::array::from_fn(|g| u.dot(self.partial[a][g] - self.partial[b][g]))
+        })
+    }
+
+    /// The prior's residuals (one per unknown, then the gauge) with their
+    /// gradients.
+    pub(crate) fn prior_residuals(
+        &self,
+        scale: &[f64; LENGTH_GROUPS],
+    ) -> impl Iterator<Item = (f64, [f64; LENGTH_GROUPS])> + '_ {
+        let gauge = (
+            GAUGE_WEIGHT
+                * (0..LENGTH_GROUPS)
+                    .map(|g| self.height[g] * (scale[g] - self.start[g]))
+                    .sum::<f64>(),
+            self.height.map(|h| GAUGE_WEIGHT * h),
+        );
+        let at = *scale;
+        (0..LENGTH_GROUPS)
+            .map(move |g| {
+                let mut grad = [0.0; LENGTH_GROUPS];
+                grad[g] = self.prior;
+                (self.prior * (at[g] - self.start[g]), grad)
+            })
+            .chain(std::iter::once(gauge))
+    }
+
+    /// The prior's cost `½Σr²` at `scale`.
+    pub(crate) fn prior_cost(&self, scale: &[f64; LENGTH_GROUPS]) -> f64 {
+        0.5 * self.prior_residuals(scale).map(|(r, _)| r * r).sum::<f64>()
+    }
+
+    /// `scale` held inside the bounds (a non-finite unknown: the start).
+    pub(crate) fn clamp(&self, scale: [f64; LENGTH_GROUPS]) -> [f64; LENGTH_GROUPS] {
+        std::array::from_fn(|g| {
+            let s = scale[g];
+            if s.is_finite() {
+                s.clamp(self.lo[g].min(self.start[g]), self.hi[g].max(self.start[g]))
+            } else {
+                self.start[g]
+            }
+        })
+    }
+}
