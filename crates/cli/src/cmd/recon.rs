@@ -27,7 +27,10 @@ use vbhas_recon::{
 /// (default) chooses them for the whole clip by dynamic programming and
 /// refines all frames together, last as poses of the skeleton, so that every
 /// bone keeps its length and the BVH reproduces the points3d (`"rigid":
-/// false` in --params turns that stage off). Positions are in the camera
+/// false` in --params turns that stage off). `"fit_lengths": true` in
+/// --params fits the subject's proportions from the clip first (for a
+/// subject of unknown skeleton; off by default, as on the CMU clips it
+/// helps one of four) and writes the BVH on them. Positions are in the camera
 /// document's world; with only --focal, in the default world of spec 02
 /// §1.2 (x right, y up, z towards the camera, origin at the camera). Joints
 /// lost in the track get confidence 0.
