@@ -12,7 +12,8 @@
 //! chest, in all three axes; the spine's and neck's heights), 13 in all.
 //! A gauge residual holds the standing height, a weak prior pulls each
 //! unknown to the starting skeleton's, and each stays within
-//! anthropometric bounds. The refinement solves for them with the
+//! anthropometric bounds; the trunk's start is read from the 2D of the
+//! frames facing the camera most ([`BoneLengths::start_trunk_from_image`]). The refinement solves for them with the
 //! positions by a Schur complement on these few unknowns, so its
 //! time-banded structure stays.
 
@@ -237,5 +238,72 @@ impl BoneLengths {
                 self.start[g]
             }
         })
+    }
+}
+
+/// Share of the frames, those that face the camera most, whose 2D the
+/// trunk's shape is read from `[O]`.
+const FRONTAL_SHARE: f64 = 0.1;
+
+impl BoneLengths {
+    /// Starts the trunk's unknowns (the hips' and shoulders' offsets in the
+    /// image plane, the neck's height) at the shape the 2D shows where the
+    /// body faces the camera most: the frames of widest shoulders for
+    /// their spine (chest over root), the trunk taken as parallel to the
+    /// image there (its joints at one depth), each offset measured along
+    /// the image's spine and across it, as a share of the spine, median
+    /// over those frames. The lift on a trunk of the wrong shape tilts it
+    /// in every frame; the refinement does not undo that. Nothing changes
+    /// when no frame shows the trunk.
+    pub(crate) fn start_trunk_from_image(&mut self, obs: &crate::observe::Observations) {
+        // (frontal score, [hip x, hip y, neck y, shoulder x, shoulder y]).
+        let mut frames: Vec<(f64, [f64; 5])> = obs
+            .rays
+            .iter()
+            .filter_map(|r| {
+                let p = |k: usize| r[k].map(|x| x.truncate());
+                let (root, chest, neck) = (p(j::ROOT)?, p(j::CHEST)?, p(j::NECK)?);
+                let (ls, rs, lh, rh) = (
+                    p(j::L_SHOULDER)?,
+                    p(j::R_SHOULDER)?,
+                    p(j::L_HIP)?,
+                    p(j::R_HIP)?,
+                );
+                let spine = chest - root;
+                let len = spine.length();
+                // "Up" is the image's spine, whichever way the camera
+                // holds the body.
+                if len.is_nan() || len <= 1e-9 {
+                    return None;
+                }
+                let up = spine / len;
+                let across = glam::DVec2::new(-up.y, up.x);
+                let width = (ls - rs).dot(across).abs();
+                Some((
+                    width / len,
+                    [
+                        0.5 * (lh - rh).dot(across).abs() / len,
+                        (0.5 * (lh + rh) - root).dot(up) / len,
+                        (neck - chest).dot(up) / len,
+                        0.5 * width / len,
+                        (0.5 * (ls + rs) - chest).dot(up) / len,
+                    ],
+                ))
+            })
+            .filter(|(s, v)| s.is_finite() && v.iter().all(|x| x.is_finite()))
+            .collect();
+        if frames.is_empty() {
+            return;
+        }
+        frames.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let take = ((frames.len() as f64 * FRONTAL_SHARE).ceil() as usize).clamp(1, frames.len());
+        let spine = self.start[3];
+        let mut scale = self.scale;
+        for (i, g) in [0, 1, 6, 7, 8].into_iter().enumerate() {
+            let mut v: Vec<f64> = frames[..take].iter().map(|f| f.1[i]).collect();
+            v.sort_by(f64::total_cmp);
+            scale[g] = v[v.len() / 2] * spine;
+        }
+        self.scale = self.clamp(scale);
     }
 }

@@ -349,10 +349,11 @@ pub fn reconstruct_sequence(
 /// Rounds of [`fit_lengths`] `[O]`.
 const LENGTH_ROUNDS: usize = 2;
 
-/// The subject's bone lengths from the clip: `LENGTH_ROUNDS` times, the
-/// clip lifted with the current model (`choose`) and refined with the
-/// lengths free. A clip of fewer than 3 frames has no motion to tell
-/// proportions by: `model` as it is.
+/// The subject's bone lengths from the clip: the trunk's shape started
+/// from the 2D of the frames facing the camera most, then
+/// `LENGTH_ROUNDS` times the clip lifted with the current model
+/// (`choose`) and refined with the lengths free. A clip of fewer than 3
+/// frames has no motion to tell proportions by: `model` as it is.
 fn fit_lengths(
     raw: &Observations,
     model: &BodyModel,
@@ -360,11 +361,12 @@ fn fit_lengths(
     sigma_acc: f64,
     choose: impl Fn(&BodyModel) -> Result<Reconstruction>,
 ) -> Result<BodyModel> {
-    let mut lengths = BoneLengths::new(model)?;
-    let mut fitted = model.clone();
     if raw.len() < 3 {
-        return Ok(fitted);
+        return Ok(model.clone());
     }
+    let mut lengths = BoneLengths::new(model)?;
+    lengths.start_trunk_from_image(raw);
+    let mut fitted = lengths.model(&lengths.scale)?;
     for _ in 0..LENGTH_ROUNDS {
         let mut rec = choose(&fitted)?;
         refine_with(
@@ -1610,6 +1612,64 @@ mod length_tests {
         assert!(
             pa_free < 30.0 && pa_held > 50.0,
             "PA-MPJPE {pa_free:.1} mm free, {pa_held:.1} held"
+        );
+    }
+
+    #[test]
+    fn fitted_proportions_beat_the_default_on_a_real_clip() {
+        // 131_03 (a hop), exact 2D, the default skeleton and no skeleton
+        // known: the whole solver with the proportions fitted against it
+        // on the default's (`crates/recon/README.md`, the report's row).
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../fixtures/cmu-misc/131_03.bvh"
+        );
+        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
+            .and_then(|m| m.resample(30.0))
+            .expect("fixture");
+        let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let start = default_model();
+        let run = |fit_lengths: bool| {
+            let params = ReconParams {
+                fit_lengths,
+                ..ReconParams::default()
+            };
+            let rec = reconstruct_sequence(&obs, &sc.view, &start, &params).expect("recon");
+            let joints = |pts: &[[DVec3; 16]]| vbhas_eval::Joints3d {
+                fps: 30.0,
+                names: vbhas_motion::VBHAS16_JOINTS
+                    .iter()
+                    .map(|s| s.to_string())
+                    .collect(),
+                parents: vbhas_motion::VBHAS16_PARENTS.to_vec(),
+                frames: pts
+                    .iter()
+                    .map(|p| p.iter().map(|&x| Some(x)).collect())
+                    .collect(),
+            };
+            let pa = vbhas_eval::eval_3d(
+                &joints(&sc.truth),
+                &joints(&rec.world_points(&sc.view)),
+                None,
+            )
+            .expect("eval")
+            .pa_mpjpe_mm
+            .expect("PA");
+            let model = rec.fitted.unwrap_or_else(|| start.clone());
+            let off = ratios(&model, &sc.model);
+            (
+                pa,
+                off.iter().map(|x| (x - 1.0).abs()).sum::<f64>() / off.len() as f64,
+            )
+        };
+        let ((pa_default, off_default), (pa_fit, off_fit)) = (run(false), run(true));
+        // Measured: 141.9 -> 117.6 mm, each bone's share 13.5 % -> 6.2 % off.
+        assert!(
+            pa_fit < pa_default - 15.0 && off_fit < 0.7 * off_default,
+            "PA-MPJPE {pa_default:.1} -> {pa_fit:.1} mm, bones off {:.1} -> {:.1} %",
+            100.0 * off_default,
+            100.0 * off_fit
         );
     }
 

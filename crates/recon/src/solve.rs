@@ -106,7 +106,9 @@ pub struct ReconParams {
     /// (each left–right pair of bones' length, shared by every frame, the
     /// standing height held, a weak prior towards the given skeleton's
     /// proportions) before solving on them `[O]`: false; `vbhas recon`
-    /// sets it when no `--skeleton` is given.
+    /// sets it when no `--skeleton` is given (with the default skeleton
+    /// and no focal length it gains 27–45 mm PA-MPJPE with 2 px noise on
+    /// the CMU clips of `tools/recon_report.sh`; `crates/recon/README.md`).
     pub fit_lengths: bool,
 }
 

@@ -27,10 +27,10 @@ use vbhas_recon::{
 /// (default) chooses them for the whole clip by dynamic programming and
 /// refines all frames together, last as poses of the skeleton, so that every
 /// bone keeps its length and the BVH reproduces the points3d (`"rigid":
-/// false` in --params turns that stage off). `"fit_lengths": true` in
-/// --params fits the subject's proportions from the clip first (for a
-/// subject of unknown skeleton; off by default, as on the CMU clips it
-/// helps one of four) and writes the BVH on them. Positions are in the camera
+/// false` in --params turns that stage off). Without --skeleton the
+/// subject's proportions are fitted from the clip first (`"fit_lengths":
+/// false` in --params keeps the default skeleton's) and the BVH is
+/// written on them. Positions are in the camera
 /// document's world; with only --focal, in the default world of spec 02
 /// §1.2 (x right, y up, z towards the camera, origin at the camera). Joints
 /// lost in the track get confidence 0.
@@ -203,11 +203,24 @@ pub(crate) struct Lifted {
     log: Option<String>,
 }
 
+/// The solver's parameters: --params, or the defaults; without --skeleton
+/// `fit_lengths` is on unless --params says otherwise.
 pub(crate) fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
+    let fit = args.subject.skeleton.is_none();
     Ok(match &args.params {
-        None => ReconParams::default(),
-        Some(path) => serde_json::from_slice(&read_file(path)?)
-            .with_context(|| format!("{}: not recon parameters", path.display()))?,
+        None => ReconParams {
+            fit_lengths: fit,
+            ..ReconParams::default()
+        },
+        Some(path) => {
+            let mut doc: serde_json::Value = serde_json::from_slice(&read_file(path)?)
+                .with_context(|| format!("{}: not JSON", path.display()))?;
+            if let Some(obj) = doc.as_object_mut() {
+                obj.entry("fit_lengths").or_insert(fit.into());
+            }
+            serde_json::from_value(doc)
+                .with_context(|| format!("{}: not recon parameters", path.display()))?
+        }
     })
 }
 
