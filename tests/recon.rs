@@ -110,6 +110,53 @@ fn recon_lifts_exact_2d_back_to_the_truth() {
 }
 
 #[test]
+fn recon_without_a_skeleton_fits_the_proportions_into_the_bvh() {
+    // No --skeleton: the default skeleton's proportions are fitted from
+    // the clip (`fit_lengths`), and the BVH is written on the fitted ones,
+    // so it reproduces the points with constant bones; `"fit_lengths":
+    // false` keeps the default's.
+    let dir = scratch();
+    let d = dir.path();
+    setup(d);
+    let run = |params: Option<&Path>, tag: &str| {
+        let (bvh, pts) = (d.join(format!("{tag}.bvh")), d.join(format!("{tag}.json")));
+        let mut cmd = vbhas();
+        cmd.arg("recon")
+            .arg(d.join("t.json"))
+            .arg("--camera")
+            .arg(d.join("cam.json"))
+            .arg("-o")
+            .arg(&bvh)
+            .arg("--points")
+            .arg(&pts);
+        if let Some(p) = params {
+            cmd.arg("--params").arg(p);
+        }
+        cmd.assert().success();
+        let m = vbhas_motion::read_bvh(&bvh, vbhas_motion::BvhReadOptions::default()).unwrap();
+        let p = Points3d::from_json(&std::fs::read(&pts).unwrap()).unwrap();
+        (m, p)
+    };
+    let (m, p) = run(None, "fit");
+    let fk = Joints3d::from_motion(&m, None).unwrap();
+    let written = Joints3d::from_points3d(&p);
+    let gap = max_joint_gap_m(&written, &fk);
+    assert!(gap < 1e-3, "BVH fit {:.3} mm", gap * 1e3);
+    assert!(bone_length_spread_m(&written) <= 1e-6);
+    let off = d.join("off.json");
+    std::fs::write(&off, r#"{"fit_lengths": false}"#).unwrap();
+    let (default, _) = run(Some(&off), "default");
+    let offsets = |m: &vbhas_motion::Motion| -> Vec<glam::DVec3> {
+        m.skeleton.joints.iter().map(|j| j.offset).collect()
+    };
+    assert_ne!(
+        offsets(&m),
+        offsets(&default),
+        "the fitted skeleton is the default's"
+    );
+}
+
+#[test]
 fn recon_marks_lost_joints_unconfident() {
     let dir = scratch();
     let d = dir.path();
