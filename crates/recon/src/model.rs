@@ -133,23 +133,6 @@ impl BodyModel {
         })
     }
 
-    /// This model with each bone's length `bone` (a reconstruction's
-    /// `ReconLog::bone_m`), in the same directions; a bone of no length
-    /// stays none.
-    ///
-    /// # Errors
-    /// [`ReconError::Invalid`] for a non-finite length.
-    pub fn with_bones(&self, bone: &[f64; 16]) -> Result<BodyModel> {
-        Self::from_offsets(std::array::from_fn(|k| {
-            let len = self.offsets[k].length();
-            if len > 0.0 {
-                self.offsets[k] * (bone[k] / len)
-            } else {
-                self.offsets[k]
-            }
-        }))
-    }
-
     /// `skeleton` (a vbhas16 skeleton, as [`BodyModel::from_skeleton`]
     /// takes) with this model's rest offsets: the skeleton of fitted bone
     /// lengths (`ReconParams::fit_lengths`) that a BVH is written on.
