@@ -27,7 +27,10 @@ use vbhas_recon::{
 /// (default) chooses them for the whole clip by dynamic programming and
 /// refines all frames together, last as poses of the skeleton, so that every
 /// bone keeps its length and the BVH reproduces the points3d (`"rigid":
-/// false` in --params turns that stage off). Positions are in the camera
+/// false` in --params turns that stage off). Without --skeleton the
+/// subject's proportions are fitted from the clip first (`"fit_lengths":
+/// false` in --params keeps the default skeleton's) and the BVH is
+/// written on them. Positions are in the camera
 /// document's world; with only --focal, in the default world of spec 02
 /// §1.2 (x right, y up, z towards the camera, origin at the camera). Joints
 /// lost in the track get confidence 0.
@@ -200,11 +203,24 @@ pub(crate) struct Lifted {
     log: Option<String>,
 }
 
+/// The solver's parameters: --params, or the defaults; without --skeleton
+/// `fit_lengths` is on unless --params says otherwise.
 pub(crate) fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
+    let fit = args.subject.skeleton.is_none();
     Ok(match &args.params {
-        None => ReconParams::default(),
-        Some(path) => serde_json::from_slice(&read_file(path)?)
-            .with_context(|| format!("{}: not recon parameters", path.display()))?,
+        None => ReconParams {
+            fit_lengths: fit,
+            ..ReconParams::default()
+        },
+        Some(path) => {
+            let mut doc: serde_json::Value = serde_json::from_slice(&read_file(path)?)
+                .with_context(|| format!("{}: not JSON", path.display()))?;
+            if let Some(obj) = doc.as_object_mut() {
+                obj.entry("fit_lengths").or_insert(fit.into());
+            }
+            serde_json::from_value(doc)
+                .with_context(|| format!("{}: not recon parameters", path.display()))?
+        }
     })
 }
 
@@ -246,6 +262,11 @@ pub(crate) fn lift(
         rec.log.reprojection_rms_px,
         rec.log.decisions.len()
     ));
+    // Fitted proportions (`fit_lengths` in --params) are the skeleton's.
+    let skeleton = match &rec.fitted {
+        Some(m) => m.apply_to(&skeleton)?,
+        None => skeleton,
+    };
     let points = rec.to_points3d(&view, track.fps).to_json()?;
     let primary = if points_out {
         points.clone().into_bytes()
