@@ -67,6 +67,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod background;
 mod error;
 mod frames;
 mod kalman;
@@ -76,6 +77,7 @@ mod report;
 mod search;
 mod tracker;
 
+pub use background::{background_sample, Background};
 pub use error::{Result, TrackError};
 pub use frames::{
     check_frame_sizes, for_each_frame, frame_paths, frame_size, read_frame, Frame, FRAME_EXTENSIONS,

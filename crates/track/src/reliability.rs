@@ -132,6 +132,7 @@ pub(crate) fn finish(
         .collect();
     flagged.sort_by(|a, b| (a.start, &a.joint).cmp(&(b.start, &b.joint)));
     Tracked {
+        warnings: Vec::new(),
         track2d: Track2d {
             fps: params.fps,
             first_frame: 0,

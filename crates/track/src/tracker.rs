@@ -6,6 +6,7 @@
 //! length are searched. Reliability and interpolation are a post-pass
 //! ([`crate::reliability`]).
 
+use crate::background::{background_sample, Background};
 use crate::frames::Frame;
 use crate::kalman::{HeadKalman, KalmanParams};
 use crate::morph_block::{
@@ -249,6 +250,17 @@ pub struct TrackParams {
     /// their predictions did not, the one that moved further from its
     /// prediction is held there (0: off; see `State::guard_twins`).
     pub twin_merge: f64,
+    /// Weight of the background cue of trunk and limb blocks \[O\]
+    /// ([`Background`]): a candidate whose core lies on the static
+    /// camera's background costs `background_weight · f` more, `f` the
+    /// fraction of its core that reads as background (0: off, and no model
+    /// is built). A bone whose seed block reads as background (the subject
+    /// stood there through the sample) goes without it, and a clip with no
+    /// static background (a moving camera) runs without it, with a warning.
+    pub background_weight: f64,
+    /// Frames sampled, spread over the clip, for the background's median
+    /// \[O\] (at least 3).
+    pub background_frames: usize,
 }
 
 impl Default for TrackParams {
@@ -289,6 +301,8 @@ impl Default for TrackParams {
             length_prior: 0.03,
             bone_lengths: None,
             twin_merge: 1.0,
+            background_weight: 0.0,
+            background_frames: 30,
         }
     }
 }
@@ -332,6 +346,7 @@ impl TrackParams {
             ("angle_prior", self.angle_prior),
             ("length_prior", self.length_prior),
             ("twin_merge", self.twin_merge),
+            ("background_weight", self.background_weight),
             ("head_radius_px[0]", self.head_radius_px[0]),
             ("similarity.w1", self.similarity.w1),
             ("similarity.w2", self.similarity.w2),
@@ -349,6 +364,11 @@ impl TrackParams {
         {
             return Err(TrackError::invalid(
                 "parameters lambda, min_valid_fraction and seed_pull must lie in [0, 1]",
+            ));
+        }
+        if self.background_weight > 0.0 && self.background_frames < 3 {
+            return Err(TrackError::invalid(
+                "parameter background_frames must be at least 3",
             ));
         }
         if self.coarse_theta_steps == 0
@@ -635,6 +655,9 @@ pub struct Tracked {
     pub blocks: Vec<Vec<BlockRecord>>,
     /// Low-reliability runs left for the user.
     pub flagged: Vec<FlaggedRun>,
+    /// What the user should know of how the track ran (a cue left off and
+    /// why).
+    pub warnings: Vec<String>,
 }
 
 /// A bone's colour model: an RGB patch at its own grid, the size of the
@@ -746,12 +769,15 @@ struct State {
     head_m0: f64,
     kalman: HeadKalman,
     head_lost: bool,
+    /// Per bone: whether the background cue applies ([`State::new`]).
+    background: [bool; 15],
 }
 
 /// Everything one frame's search needs but the state.
 struct Ctx<'a> {
     params: &'a TrackParams,
     frame: &'a Frame,
+    background: Option<&'a Background>,
 }
 
 /// A candidate (angle, length) of an anchored block.
@@ -765,7 +791,8 @@ struct Cand {
 impl Ctx<'_> {
     /// Scores every candidate against `model` (in parallel, in order),
     /// abandoning those whose cost must exceed `best` ([`compare_within`];
-    /// `None`), and lowering `best` to each valid cost found.
+    /// `None`), and lowering `best` to each valid cost found; each score
+    /// comes with its cost ([`Penalty`] and the background cue added).
     fn score_all(
         &self,
         model: &Model,
@@ -774,7 +801,7 @@ impl Ctx<'_> {
         penalty: &Penalty,
         best: &BestCost,
         coarsen: usize,
-    ) -> Vec<Option<Score>> {
+    ) -> Vec<Option<(Score, f64)>> {
         let sim = &self.params.similarity;
         // One reference per comparison grid, built before the parallel loop.
         let mut refs: HashMap<(usize, usize), Reference> = HashMap::new();
@@ -801,7 +828,7 @@ impl Ctx<'_> {
                     n: c.m * aspect,
                     theta: c.theta,
                 };
-                let extra = penalty.extra(c);
+                let extra = penalty.extra(c) + self.background_cost(penalty, c, aspect);
                 // The slack keeps rounding from abandoning a candidate
                 // that ties the best.
                 let bound = best.get() - extra + BOUND_SLACK * (1.0 + best.get());
@@ -809,14 +836,28 @@ impl Ctx<'_> {
                 if s.valid >= self.params.min_valid_fraction && s.d.is_finite() {
                     best.offer(s.d + extra);
                 }
-                Some(s)
+                Some((s, s.d + extra))
             })
             .collect()
     }
 
-    /// The best-scoring candidate with enough cells on the image; with a
-    /// `penalty`, scored by [`Penalty::cost`] (the returned score is still
-    /// the plain `D`, the reliability's measure). Only a candidate that
+    /// The background cue's cost of candidate `c`: its weight times the
+    /// fraction of the block's core (not its extension past the distal
+    /// joint) that reads as background (0 without a weight or a model).
+    fn background_cost(&self, penalty: &Penalty, c: &Cand, aspect: f64) -> f64 {
+        match self.background {
+            Some(bg) if penalty.background > 0.0 => {
+                let f = bg.block_fraction(self.frame, &c.block(aspect));
+                penalty.background * f.unwrap_or(0.0)
+            }
+            _ => 0.0,
+        }
+    }
+
+    /// The best-scoring candidate with enough cells on the image, its score
+    /// and its cost; with a `penalty` or the background cue, chosen by cost
+    /// (the returned score is still the plain `D`, the reliability's
+    /// measure). Only a candidate that
     /// costs less than `below` can be returned (`f64::INFINITY`: any).
     /// `coarsen` > 1 compares on a grid that many times coarser each way.
     fn best(
@@ -827,21 +868,20 @@ impl Ctx<'_> {
         penalty: &Penalty,
         below: f64,
         coarsen: usize,
-    ) -> Option<(Cand, Score)> {
+    ) -> Option<(Cand, Score, f64)> {
         let bound = BestCost::new(below);
         let scores = self.score_all(model, aspect, cands, penalty, &bound, coarsen);
         let mut best: Option<(Cand, Score, f64)> = None;
         for (c, s) in cands.iter().zip(scores) {
-            let Some(s) = s else { continue };
+            let Some((s, k)) = s else { continue };
             if s.valid < self.params.min_valid_fraction || !s.d.is_finite() {
                 continue;
             }
-            let k = penalty.cost(c, &s);
             if k < below && best.is_none_or(|(_, _, b)| k < b) {
                 best = Some((*c, s, k));
             }
         }
-        best.map(|(c, s, _)| (c, s))
+        best
     }
 
     /// The coarse grid at `anchor`: angles `θ̂ + k·step` for `|k·step| ≤
@@ -884,15 +924,18 @@ impl Ctx<'_> {
         let pen = &g.penalty;
         let coarse = self.coarse_grid(anchor, g);
         if !self.coarse_to_fine() {
-            return self.best(model, aspect, &coarse, pen, f64::INFINITY, 1);
+            return self
+                .best(model, aspect, &coarse, pen, f64::INFINITY, 1)
+                .map(|(c, s, _)| (c, s));
         }
         let k = self.params.coarse_cell_px;
-        let (c0, s0) = self.best(model, aspect, &coarse, pen, f64::INFINITY, k)?;
+        let (c0, s0, _) = self.best(model, aspect, &coarse, pen, f64::INFINITY, k)?;
         // The fine grid holds the coarse winner, scored again at full
         // resolution with its neighbours.
         let fine = self.fine_grid(&c0, g);
         let full = self.best(model, aspect, &fine, pen, f64::INFINITY, 1);
-        full.or_else(|| (k == 1).then_some((c0, s0)))
+        full.map(|(c, s, _)| (c, s))
+            .or_else(|| (k == 1).then_some((c0, s0)))
     }
 
     /// Whether searches go coarse-to-fine (not every candidate scanned).
@@ -928,6 +971,9 @@ struct Penalty {
     m_seed: f64,
     /// Weight per `ln(m / m_seed)²` (0: none).
     length_prior: f64,
+    /// Weight of the block's background fraction (0: none;
+    /// `TrackParams::background_weight`).
+    background: f64,
 }
 
 impl Penalty {
@@ -939,11 +985,12 @@ impl Penalty {
         }
         k
     }
-
-    fn cost(&self, c: &Cand, s: &Score) -> f64 {
-        s.d + self.extra(c)
-    }
 }
+
+/// A bone whose seed block reads as background over more than this
+/// fraction of its core goes without the background cue [O]: the model
+/// holds the subject there.
+const MAX_SEED_BACKGROUND: f64 = 0.5;
 
 /// Relative slack of the early-termination bound ([`compare_within`]).
 const BOUND_SLACK: f64 = 1e-9;
@@ -1070,12 +1117,21 @@ fn seed_caps(p: &[DVec2; 16], bone_lengths: Option<&[f64; 15]>) -> [f64; 15] {
 }
 
 impl State {
-    fn new(seed: &Seed, frame: &Frame, params: &TrackParams) -> State {
+    /// The state on the seed frame; with a `background`, the bones whose
+    /// seed block is mostly foreground get its cue (the others' pixels are
+    /// in the model: the subject stood there), and the names of those that
+    /// do not are returned.
+    fn new(
+        seed: &Seed,
+        frame: &Frame,
+        params: &TrackParams,
+        background: Option<&Background>,
+    ) -> (State, Vec<&'static str>) {
         let p = &seed.joints;
         // The subject's height in px from the trunk (neck to root is 0.29
         // of the height, spec 02 §1.3).
         let body_px = (p[NECK] - p[ROOT]).length() / 0.29;
-        let bones = BONES
+        let bones: Vec<BoneState> = BONES
             .iter()
             .map(|b| {
                 let d = p[b.distal] - p[b.anchor];
@@ -1102,13 +1158,32 @@ impl State {
             })
             .collect();
         let caps = seed_caps(p, params.bone_lengths.as_ref());
-        State {
+        let mut without = Vec::new();
+        let cue: Vec<bool> = bones
+            .iter()
+            .zip(&BONES)
+            .map(|(st, bone)| {
+                let Some(bg) = background else { return false };
+                // Off only where it reads as background: a block whose
+                // pixels are out of the model still gets the cue elsewhere.
+                let on = bg
+                    .block_fraction(frame, &st.block)
+                    .is_none_or(|f| f < MAX_SEED_BACKGROUND);
+                if !on && bone.kind != BoneKind::Head {
+                    without.push(VBHAS16_JOINTS[bone.distal]);
+                }
+                on
+            })
+            .collect();
+        let state = State {
             caps,
             head_m0: (p[NECK] - p[HEAD]).length().max(params.min_m_px),
             bones,
             kalman: HeadKalman::new(p[HEAD], &params.kalman),
             head_lost: false,
-        }
+            background: std::array::from_fn(|b| cue[b]),
+        };
+        (state, without)
     }
 
     /// The subject's nearness relative to the seed frame, from the head
@@ -1207,10 +1282,15 @@ impl State {
     fn step(
         &mut self,
         frame: &Frame,
+        background: Option<&Background>,
         fixes: &HashMap<usize, DVec2>,
         params: &TrackParams,
     ) -> (Vec<Option<DVec2>>, Vec<BlockRecord>) {
-        let ctx = Ctx { params, frame };
+        let ctx = Ctx {
+            params,
+            frame,
+            background,
+        };
         let mut joints: Vec<Option<DVec2>> = vec![None; 16];
         let mut records = Vec::with_capacity(BONES.len());
         records.push(self.step_head(&ctx, fixes, &mut joints));
@@ -1322,6 +1402,9 @@ impl State {
         grid.penalty.prior = params.angle_prior;
         grid.penalty.m_seed = m_seed;
         grid.penalty.length_prior = params.length_prior;
+        if self.background[b] {
+            grid.penalty.background = params.background_weight;
+        }
         let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
         // A bad match may be a limb that moved past the predicted
         // range ("sudden large limb deformation", §2.1.5): look again
@@ -1405,6 +1488,8 @@ impl State {
             (h_hat - dm).max(band.0),
             (h_hat + dm).min(band.1).max(band.0),
         );
+        // The background cue is not the head's: on the report's 131 clips
+        // it lowered PCK@10 (see the crate README's Tried notes).
         let grid = Grid::new(params, st.block.theta, params.head_dtheta_deg, h_hat, range);
         let found: Option<(Block, f64, bool)> = match (head_fix, neck_fix) {
             (Some(h), Some(n)) => {
@@ -1564,6 +1649,8 @@ impl Ctx<'_> {
         kalman: &HeadKalman,
     ) -> Option<(Cand, Score)> {
         let p = self.params;
+        // The head's grid adds nothing to `D` (no priors, no background).
+        let pen = &grid.penalty;
         let r_max = kalman
             .search_radius(p.head_radius_px[0], p.head_radius_px[1])
             .round() as i32;
@@ -1583,16 +1670,15 @@ impl Ctx<'_> {
                 })
                 .collect();
             let flat: Vec<Cand> = per.iter().flatten().copied().collect();
-            let scores =
-                self.score_all(model, aspect, &flat, &Penalty::default(), &so_far, coarsen);
+            let scores = self.score_all(model, aspect, &flat, pen, &so_far, coarsen);
             let mut out = Vec::with_capacity(offsets.len());
             let mut at = 0;
             for cands in &per {
-                let mut best: (f64, Option<(Cand, Score)>) = (f64::NEG_INFINITY, None);
+                let mut best: (f64, Option<(Cand, Score, f64)>) = (f64::NEG_INFINITY, None);
                 for (c, s) in cands.iter().zip(&scores[at..at + cands.len()]) {
-                    let Some(s) = s else { continue };
-                    if s.valid >= p.min_valid_fraction && s.d.is_finite() && -s.d > best.0 {
-                        best = (-s.d, Some((*c, *s)));
+                    let Some((s, k)) = s else { continue };
+                    if s.valid >= p.min_valid_fraction && s.d.is_finite() && -k > best.0 {
+                        best = (-k, Some((*c, *s, *k)));
                     }
                 }
                 at += cands.len();
@@ -1600,14 +1686,14 @@ impl Ctx<'_> {
             }
             out
         })?;
-        let (c0, s0) = found.value?;
-        let (mut c, mut s) = (c0, s0);
+        let (c0, s0, k0) = found.value?;
+        let (mut c, mut s, mut k) = (c0, s0, k0);
         let fine = self.fine_grid(&c0, grid);
         // The ring's coarse score is not the full-resolution one: the
         // fine grid (which holds the ring's winner) is scored afresh.
-        let below = if coarsen == 1 { s.d } else { f64::INFINITY };
-        match self.best(model, aspect, &fine, &Penalty::default(), below, 1) {
-            Some((c1, s1)) => (c, s) = (c1, s1),
+        let below = if coarsen == 1 { k } else { f64::INFINITY };
+        match self.best(model, aspect, &fine, pen, below, 1) {
+            Some(found) => (c, s, k) = found,
             None if coarsen > 1 => return None,
             None => {}
         }
@@ -1622,7 +1708,7 @@ impl Ctx<'_> {
                 }
             }
         }
-        if let Some((c2, s2)) = self.best(model, aspect, &subpixel, &Penalty::default(), s.d, 1) {
+        if let Some((c2, s2, _)) = self.best(model, aspect, &subpixel, pen, k, 1) {
             (c, s) = (c2, s2);
         }
         Some((c, s))
@@ -1660,8 +1746,35 @@ fn fixed_block(anchor: DVec2, distal: DVec2, aspect: f64, params: &TrackParams) 
     block
 }
 
+/// The background of a clip of `count` frames, from the sample
+/// [`background_sample`] picks (`frame` decodes one, called in parallel),
+/// when `params` ask for it; a clip without a static background gives
+/// `None` and the warning why.
+fn clip_background<F>(
+    count: usize,
+    params: &TrackParams,
+    frame: F,
+) -> Result<(Option<Background>, Vec<String>)>
+where
+    F: Fn(usize) -> Result<Frame> + Sync,
+{
+    if params.background_weight <= 0.0 {
+        return Ok((None, Vec::new()));
+    }
+    let ks = background_sample(count, params.background_frames);
+    let sample = ks
+        .par_iter()
+        .map(|&k| frame(k))
+        .collect::<Result<Vec<Frame>>>()?;
+    Ok(match Background::from_sample(&sample) {
+        Ok(bg) => (Some(bg), Vec::new()),
+        Err(e) => (None, vec![format!("background cue off: {e}")]),
+    })
+}
+
 /// Tracks frames given by `source`, which calls its callback with each
 /// frame index in the order it is given and the decoded frame.
+#[allow(clippy::too_many_arguments)]
 fn run<S>(
     count: usize,
     size: [u32; 2],
@@ -1669,13 +1782,14 @@ fn run<S>(
     seed: &Seed,
     fixes: &[Fix],
     params: &TrackParams,
+    background: (Option<Background>, Vec<String>),
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<Tracked>
 where
     S: FnOnce(&[usize], &mut dyn FnMut(usize, &Frame) -> Result<()>) -> Result<()>,
 {
-    params.validate()?;
-    seed.check(count, size)?;
+    let (background, mut warnings) = background;
+    let background = background.as_ref();
     let mut by_frame: HashMap<usize, HashMap<usize, DVec2>> = HashMap::new();
     for f in fixes {
         if f.frame >= count {
@@ -1705,7 +1819,15 @@ where
             });
         }
         if k == seed.frame {
-            let s = State::new(seed, frame, params);
+            let (s, without) = State::new(seed, frame, params, background);
+            if !without.is_empty() {
+                warnings.push(format!(
+                    "background cue off for the blocks of {}: they read as background on the \
+                     seed frame (the subject stood there through the sample, or the labels are \
+                     off the body)",
+                    without.join(", ")
+                ));
+            }
             joints[k] = seed.joints.iter().map(|p| Some(*p)).collect();
             records[k] = s.seed_records();
             seeded = Some(s.clone());
@@ -1718,7 +1840,12 @@ where
             let Some(st) = state.as_mut() else {
                 return Err(TrackError::invalid("frames came out of order"));
             };
-            let (j, r) = st.step(frame, by_frame.get(&k).unwrap_or(&empty), params);
+            let (j, r) = st.step(
+                frame,
+                background,
+                by_frame.get(&k).unwrap_or(&empty),
+                params,
+            );
             joints[k] = j;
             records[k] = r;
         }
@@ -1733,7 +1860,9 @@ where
     for f in fixes {
         user[f.frame][f.joint] = true;
     }
-    Ok(finish(joints, records, &user, size, params))
+    let mut tracked = finish(joints, records, &user, size, params);
+    tracked.warnings = warnings;
+    Ok(tracked)
 }
 
 /// Tracks frames in memory.
@@ -1751,6 +1880,10 @@ pub fn track_frames(
         .first()
         .ok_or_else(|| TrackError::invalid("no frames to track"))?;
     let size = [first.width, first.height];
+    params.validate()?;
+    seed.check(frames.len(), size)?;
+    // Frames of another size leave the cue off here and fail in `run`.
+    let background = clip_background(frames.len(), params, |k| Ok(frames[k].clone()))?;
     run(
         frames.len(),
         size,
@@ -1763,6 +1896,7 @@ pub fn track_frames(
         seed,
         fixes,
         params,
+        background,
         None,
     )
 }
@@ -1783,6 +1917,9 @@ pub fn track_files(
     progress: Option<&(dyn Fn(usize) + Sync)>,
 ) -> Result<Tracked> {
     let size = crate::frames::check_frame_sizes(paths)?;
+    params.validate()?;
+    seed.check(paths.len(), size)?;
+    let background = clip_background(paths.len(), params, |k| crate::read_frame(&paths[k]))?;
     run(
         paths.len(),
         size,
@@ -1790,6 +1927,7 @@ pub fn track_files(
         seed,
         fixes,
         params,
+        background,
         progress,
     )
 }
@@ -1873,6 +2011,80 @@ mod tests {
                 VBHAS16_JOINTS[BONES[l].distal].replace("L_", "R_")
             );
         }
+    }
+
+    /// The textured backdrop of the crate's example, `t` frames on,
+    /// panning `pan` px a frame, with the 16 joints as dots moving 1 px a
+    /// frame (`solid`: a yellow box round them, moving 6 px a frame).
+    fn figure(t: i64, pan: i64, solid: bool) -> Frame {
+        Frame::from_rgb8(&image::RgbImage::from_fn(120, 90, |x, y| {
+            let (xi, yi) = (x as i64, y as i64);
+            let on = if solid {
+                (36 + 6 * t..62 + 6 * t).contains(&xi) && (16..54).contains(&yi)
+            } else {
+                (0..16).any(|i| {
+                    let (jx, jy) = (40 + (i % 4) * 6 + t, 20 + (i / 4) * 10);
+                    (xi - jx).abs() <= 1 && (yi - jy).abs() <= 1
+                })
+            };
+            if on {
+                return image::Rgb([250, 250, 20]);
+            }
+            let x = (xi + t * pan).rem_euclid(1000);
+            image::Rgb([
+                (x * 7 % 251) as u8,
+                (yi * 13 % 241) as u8,
+                ((x * yi) % 239) as u8,
+            ])
+        }))
+    }
+
+    /// On a panning camera the background cue is left off, with a
+    /// warning, and the track is the one without it. On a static camera
+    /// it is on: for every block of a figure that covers its blocks, and
+    /// not (with a warning naming them) for the blocks of a figure of dots,
+    /// which lie on the backdrop between the dots.
+    #[test]
+    fn a_moving_camera_turns_the_background_cue_off() {
+        let seed = Seed {
+            frame: 0,
+            joints: std::array::from_fn(|i| {
+                DVec2::new(40.0 + (i % 4) as f64 * 6.0, 20.0 + (i / 4) as f64 * 10.0)
+            }),
+            image_size: Some([120, 90]),
+        };
+        let with = TrackParams {
+            background_weight: 0.05,
+            background_frames: 8,
+            ..Default::default()
+        };
+        let panning: Vec<Frame> = (0..8).map(|t| figure(t, 3, false)).collect();
+        let on = track_frames(&panning, &seed, &[], &with).unwrap();
+        let off = track_frames(&panning, &seed, &[], &TrackParams::default()).unwrap();
+        assert_eq!(on.warnings.len(), 1, "{:?}", on.warnings);
+        assert!(
+            on.warnings[0].contains("background cue off")
+                && on.warnings[0].contains("moving camera"),
+            "{:?}",
+            on.warnings
+        );
+        assert_eq!(on.track2d, off.track2d);
+        assert!(off.warnings.is_empty());
+        let solid: Vec<Frame> = (0..8).map(|t| figure(t, 0, true)).collect();
+        let bg = crate::Background::from_sample(&solid).unwrap();
+        // At least the box (26 × 38 px of 120 × 90) is far from the model,
+        // and where it passed in half the frames the model is neither.
+        assert!(
+            (0.0915..0.3).contains(&bg.far_fraction()),
+            "{}",
+            bg.far_fraction()
+        );
+        let on = track_frames(&solid, &seed, &[], &with).unwrap();
+        assert!(on.warnings.is_empty(), "{:?}", on.warnings);
+        let dots: Vec<Frame> = (0..8).map(|t| figure(t, 0, false)).collect();
+        let on = track_frames(&dots, &seed, &[], &with).unwrap();
+        assert_eq!(on.warnings.len(), 1, "{:?}", on.warnings);
+        assert!(on.warnings[0].contains("background cue off for the blocks of Chest, Root"));
     }
 
     /// The head's length band must be ordered and positive.

@@ -55,6 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         occlusion_interp: None,
         skeleton: None,
         unit: None,
+        background_weight: None,
         params: args.track_params,
         print_params: false,
         report: false,

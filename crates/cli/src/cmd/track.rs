@@ -65,6 +65,12 @@ pub struct Args {
     /// The skeleton file's length unit, overriding inference.
     #[arg(long, value_name = "UNIT", requires = "skeleton")]
     pub unit: Option<vbhas_motion::Unit>,
+    /// Weight of the static-camera background cue (0: off): a block whose
+    /// core lies on the background (the per-pixel median of frames
+    /// sampled over the clip) costs this much more per unit of its
+    /// background fraction. Left off, with a warning, when the camera moves.
+    #[arg(long, value_name = "W")]
+    pub background_weight: Option<f64>,
     /// Tracker parameters (JSON, any subset of --print-params' fields).
     #[arg(long, value_name = "PARAMS.json")]
     pub params: Option<PathBuf>,
@@ -138,6 +144,9 @@ fn params(args: &Args) -> anyhow::Result<TrackParams> {
     };
     if let Some(fps) = args.fps {
         p.fps = fps;
+    }
+    if let Some(w) = args.background_weight {
+        p.background_weight = w;
     }
     if let Some(s) = args.similarity {
         p.similarity.form = match s {
@@ -281,6 +290,9 @@ pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
         paths.len(),
         paths.len() as f64 / secs.max(1e-9)
     ));
+    for w in &tracked.warnings {
+        msg::warn(format_args!("{w}"));
+    }
     if !tracked.flagged.is_empty() && !args.report {
         msg::warn(format_args!(
             "{} low-reliability runs could not be interpolated (marked occluded); \
