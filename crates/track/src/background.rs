@@ -38,10 +38,14 @@ const SIGMA_FLOOR: f32 = 1.0 / 255.0;
 /// length of a 3-vector of independent N(0, 1).
 const CHI3_MEDIAN: f32 = 1.5382;
 /// A pixel is in the model only if at least this fraction of the sample
-/// lies within [`FAR_SIGMA`] of its median [O]: where a subject that
-/// stays near one place covered it in many frames, the median may be the
-/// subject's, and the pixel says nothing either way.
-const MIN_STABLE: f32 = 0.8;
+/// lies within [`FAR_SIGMA`] of its median [O]: the median is the
+/// backdrop's while the subject covers the pixel in under half the
+/// sample, and where a subject that stays near one place covered it more
+/// the pixel says nothing either way; 0.6 leaves a margin over half. On
+/// the report's 131 clips (a walk and a hop that stay near the middle of
+/// the image) 0.8 left most of the body's pixels out of the model, and
+/// with 0.5 131_03 scored under the track without the cue.
+const MIN_STABLE: f32 = 0.6;
 /// The largest `σ` taken for noise, colour units (10 levels of 8 bits):
 /// residuals of a typical size above it are not noise but a backdrop that
 /// moved under the median (a panning camera) [O].

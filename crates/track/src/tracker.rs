@@ -257,6 +257,10 @@ pub struct TrackParams {
     /// is built). A bone whose seed block reads as background (the subject
     /// stood there through the sample) goes without it, and a clip with no
     /// static background (a moving camera) runs without it, with a warning.
+    /// 0.03 was the best of 0.02, 0.03, 0.05, 0.1, 0.2, 0.5 on
+    /// `tools/track_report.sh`'s clips (0.1 and over lowered PCK@10: the
+    /// cue then outweighs `D` and a limb settles on any foreground, such as
+    /// the trunk).
     pub background_weight: f64,
     /// Frames sampled, spread over the clip, for the background's median
     /// \[O\] (at least 3).
@@ -301,7 +305,7 @@ impl Default for TrackParams {
             length_prior: 0.03,
             bone_lengths: None,
             twin_merge: 1.0,
-            background_weight: 0.0,
+            background_weight: 0.03,
             background_frames: 30,
         }
     }
@@ -2060,7 +2064,11 @@ mod tests {
         };
         let panning: Vec<Frame> = (0..8).map(|t| figure(t, 3, false)).collect();
         let on = track_frames(&panning, &seed, &[], &with).unwrap();
-        let off = track_frames(&panning, &seed, &[], &TrackParams::default()).unwrap();
+        let without = TrackParams {
+            background_weight: 0.0,
+            ..Default::default()
+        };
+        let off = track_frames(&panning, &seed, &[], &without).unwrap();
         assert_eq!(on.warnings.len(), 1, "{:?}", on.warnings);
         assert!(
             on.warnings[0].contains("background cue off")

@@ -65,7 +65,8 @@ pub struct Args {
     /// The skeleton file's length unit, overriding inference.
     #[arg(long, value_name = "UNIT", requires = "skeleton")]
     pub unit: Option<vbhas_motion::Unit>,
-    /// Weight of the static-camera background cue (0: off): a block whose
+    /// Weight of the static-camera background cue (default 0.03; 0: off,
+    /// for a camera that moves or a subject that never does): a block whose
     /// core lies on the background (the per-pixel median of frames
     /// sampled over the clip) costs this much more per unit of its
     /// background fraction. Left off, with a warning, when the camera moves.
