@@ -19,7 +19,11 @@
 //! block's length is bounded by its bone's at the seed's scale, searched
 //! back to its seed length and pulled towards it; the head's predicted
 //! step is bounded; a comparison stops once it cannot beat the best so far
-//! (exact), and the coarse pass of the search runs at half resolution.
+//! (exact), and the coarse pass of the search runs at half resolution. A
+//! static camera's background (the per-pixel median of frames sampled over
+//! the clip, [`Background`]) makes a trunk or limb candidate that lies on
+//! it cost more; a moving camera leaves that cue off, with a warning in
+//! [`Tracked::warnings`].
 //!
 //! # Book
 //! - §2.1.2 and spec 02 §3.1–3.8: labels and corrections (§3.1), the 2D
@@ -36,6 +40,9 @@
 //!   `track2d` document, every block, the runs left for the user).
 //! - [`track_frames`]: the same on frames in memory ([`Frame`]).
 //! - [`doubtful_frames`]: the frames to look at, most doubtful first.
+//! - [`Background`]: the static camera's background model and its
+//!   foreground evidence, from frames [`background_sample`] spreads over a
+//!   clip.
 //!
 //! # Conventions
 //! Pixels as DESIGN §2 (origin at the centre of the top-left pixel, y
