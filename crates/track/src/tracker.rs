@@ -2095,6 +2095,44 @@ mod tests {
         assert!(on.warnings[0].contains("background cue off for the blocks of Chest, Root"));
     }
 
+    /// A candidate costs `background_weight` times its core's background
+    /// fraction: nothing on the moving box, the whole weight on the
+    /// backdrop it never crossed, nothing without a weight or a model.
+    #[test]
+    fn the_background_cue_costs_a_block_on_the_backdrop() {
+        let frames: Vec<Frame> = (0..8).map(|t| figure(t, 0, true)).collect();
+        let bg = crate::Background::from_sample(&frames).unwrap();
+        let params = TrackParams::default();
+        let ctx = Ctx {
+            params: &params,
+            frame: &frames[0],
+            background: Some(&bg),
+        };
+        let pen = Penalty {
+            background: 0.03,
+            ..Penalty::default()
+        };
+        // Down from (40, 20), 20 px long, 6 px wide: inside the box of
+        // frame 0 (x 36..62, y 16..54); at x = 110 on bare backdrop.
+        let on = Cand {
+            anchor: DVec2::new(40.0, 20.0),
+            theta: std::f64::consts::FRAC_PI_2,
+            m: 20.0,
+        };
+        let off = Cand {
+            anchor: DVec2::new(110.0, 20.0),
+            ..on
+        };
+        assert_eq!(ctx.background_cost(&pen, &on, 0.3), 0.0);
+        assert!((ctx.background_cost(&pen, &off, 0.3) - 0.03).abs() < 1e-12);
+        assert_eq!(ctx.background_cost(&Penalty::default(), &off, 0.3), 0.0);
+        let none = Ctx {
+            background: None,
+            ..ctx
+        };
+        assert_eq!(none.background_cost(&pen, &off, 0.3), 0.0);
+    }
+
     /// The head's length band must be ordered and positive.
     #[test]
     fn head_scale_is_checked() {
