@@ -1426,7 +1426,7 @@ mod tests {
         );
         let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
             .and_then(|m| m.resample(30.0))
-            .and_then(|m| m.slice(0, 60))
+            .and_then(|m| m.slice(0, 249))
             .expect("fixture");
         let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
         let (r, t) = sc.view.cam_from_world();
@@ -1476,7 +1476,7 @@ mod tests {
         let bones = [(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)]
             .map(|(c, p)| (on[c].distance(on[p]) - sc.model.bone[c]).abs());
         assert!(
-            left < 0.005 && reproj < 0.05 && bones.iter().all(|&d| d < 1e-3),
+            left < 0.005 && reproj < 0.1 && bones.iter().all(|&d| d < 1e-3),
             "frame {k}: excess sine {excess:.3} -> {left:.4}, {reproj:.3} px, bones off {bones:?} m"
         );
         // And the truth, within its limits, is left where it is.

@@ -17,7 +17,7 @@ pub use document::{CameraDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION};
 pub use rig::{NamedCamera, RigDocument, RIG_KIND, RIG_VERSION};
 
 use crate::{MotionError, Result};
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 /// Pinhole intrinsics in pixels: `K = [[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,9 +140,14 @@ pub fn rotation_from_vector(r: &Vector3<f64>) -> Matrix3<f64> {
     Matrix3::identity() + k * a + k * k * b
 }
 
-/// The rotation vector of a rotation matrix (angle in `[0, π]`).
+/// The rotation vector of a rotation matrix (angle in `[0, π]`), from the
+/// matrix's quaternion in closed form (nalgebra's `from_rotation_matrix`).
+/// nalgebra's `from_matrix` iterates from the identity and can stay there
+/// for a half turn, whose matrix is symmetric: every level camera with y
+/// down is one (180° about a horizontal axis), and some came out as the
+/// identity, upside down and facing away.
 pub fn vector_from_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
-    UnitQuaternion::from_matrix(r).scaled_axis()
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)).scaled_axis()
 }
 
 /// The rotation nearest to `m` in the Frobenius norm (`U·Vᵀ` of its SVD,
@@ -303,6 +308,27 @@ mod tests {
             let m = rotation_from_vector(&r);
             assert!((m.transpose() * m - Matrix3::identity()).norm() < 1e-14);
             assert!((vector_from_rotation(&m) - r).norm() < 1e-12, "{r}");
+        }
+    }
+
+    /// Every level camera with y down (x right, z its heading) is a half
+    /// turn about a horizontal axis, a symmetric matrix: its pose keeps it
+    /// (an iterative fit from the identity once returned the identity).
+    #[test]
+    fn level_cameras_keep_their_rotation() {
+        let up = Vector3::y();
+        for step in 0..72 {
+            let heading = (step as f64 * 5.0 + 0.5).to_radians();
+            let z = Vector3::new(heading.sin(), 0.0, heading.cos());
+            let x = z.cross(&up).normalize();
+            let y = z.cross(&x);
+            let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
+            let pose = Pose::from_rotation(&r, Vector3::zeros());
+            assert!(
+                (pose.rotation() - r).norm() < 1e-9,
+                "heading {step}: {r} became {}",
+                pose.rotation()
+            );
         }
     }
 
