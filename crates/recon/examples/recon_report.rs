@@ -17,30 +17,14 @@
 //! camera, only the `sequence` solver, for slow options; `--prior W`: the
 //! prior at weight W in the root choices too, `prior_lift`).
 
-use glam::DVec3;
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
 use vbhas_motion::{
     bvh_bytes, fit_vbhas16, parse_bvh, read_asf_amc, read_bvh, retarget_vbhas16, vbhas16_skeleton,
     AsfReadOptions, BvhReadOptions, Skeleton, Unit,
 };
-use vbhas_recon::synth::{add_noise, scene};
+use vbhas_recon::synth::{add_noise, joints3d as joints, scene};
 use vbhas_recon::{observations, reconstruct, BodyModel, ReconParams, Solver, View};
-
-fn joints(points: &[[DVec3; 16]], fps: f64) -> Joints3d {
-    Joints3d {
-        fps,
-        names: vbhas_motion::VBHAS16_JOINTS
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        parents: vbhas_motion::VBHAS16_PARENTS.to_vec(),
-        frames: points
-            .iter()
-            .map(|p| p.iter().map(|&x| Some(x)).collect())
-            .collect(),
-    }
-}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -1586,18 +1586,7 @@ mod length_tests {
             worst(&after) < 0.1 && mean(&after) < 0.035 && mean(&before) > 0.1,
             "before {before:.3?}, after {after:.3?}"
         );
-        let joints = |pts: &[[DVec3; 16]]| vbhas_eval::Joints3d {
-            fps: 30.0,
-            names: vbhas_motion::VBHAS16_JOINTS
-                .iter()
-                .map(|s| s.to_string())
-                .collect(),
-            parents: vbhas_motion::VBHAS16_PARENTS.to_vec(),
-            frames: pts
-                .iter()
-                .map(|p| p.iter().map(|&x| Some(x)).collect())
-                .collect(),
-        };
+        let joints = |pts: &[[DVec3; 16]]| crate::synth::joints3d(pts, 30.0);
         let cam_truth: Vec<[DVec3; 16]> = sc.truth.iter().map(|p| p.map(|x| r * x + t)).collect();
         let pa = |p: &[[DVec3; 16]]| {
             vbhas_eval::eval_3d(&joints(&cam_truth), &joints(p), None)
@@ -1636,18 +1625,7 @@ mod length_tests {
                 ..ReconParams::default()
             };
             let rec = reconstruct_sequence(&obs, &sc.view, &start, &params).expect("recon");
-            let joints = |pts: &[[DVec3; 16]]| vbhas_eval::Joints3d {
-                fps: 30.0,
-                names: vbhas_motion::VBHAS16_JOINTS
-                    .iter()
-                    .map(|s| s.to_string())
-                    .collect(),
-                parents: vbhas_motion::VBHAS16_PARENTS.to_vec(),
-                frames: pts
-                    .iter()
-                    .map(|p| p.iter().map(|&x| Some(x)).collect())
-                    .collect(),
-            };
+            let joints = |pts: &[[DVec3; 16]]| crate::synth::joints3d(pts, 30.0);
             let pa = vbhas_eval::eval_3d(
                 &joints(&sc.truth),
                 &joints(&rec.world_points(&sc.view)),

@@ -76,6 +76,21 @@ pub fn scene(motion: &Motion, distance_m: f64, azimuth_deg: f64, hfov_deg: f64) 
     })
 }
 
+/// Positions of the 16 vbhas16 joints per frame as `vbhas_eval`'s input,
+/// every joint present: a truth or a result to score with
+/// `vbhas_eval::eval_3d`.
+pub fn joints3d(points: &[[DVec3; 16]], fps: f64) -> vbhas_eval::Joints3d {
+    vbhas_eval::Joints3d {
+        fps,
+        names: VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
+        parents: VBHAS16_PARENTS.to_vec(),
+        frames: points
+            .iter()
+            .map(|p| p.iter().map(|&x| Some(x)).collect())
+            .collect(),
+    }
+}
+
 /// The exact track of world points through the view (a perfect
 /// tracker: `vbhas_eval::track2d_from_points3d`; joints behind the camera
 /// are lost).

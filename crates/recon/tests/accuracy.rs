@@ -21,15 +21,7 @@ fn clip(name: &str, frames: usize) -> Motion {
 }
 
 fn joints(points: &[[DVec3; 16]]) -> Joints3d {
-    Joints3d {
-        fps: 30.0,
-        names: VBHAS16_JOINTS.iter().map(|s| s.to_string()).collect(),
-        parents: VBHAS16_PARENTS.to_vec(),
-        frames: points
-            .iter()
-            .map(|p| p.iter().map(|&x| Some(x)).collect())
-            .collect(),
-    }
+    vbhas_recon::synth::joints3d(points, 30.0)
 }
 
 fn run(
