@@ -145,7 +145,7 @@ pub fn rotation_from_vector(r: &Vector3<f64>) -> Matrix3<f64> {
 /// nalgebra's `from_matrix` iterates from the identity and can stay there
 /// for a half turn, whose matrix is symmetric: every level camera with y
 /// down is one (180° about a horizontal axis), and some came out as the
-/// identity, upside down and facing away.
+/// identity: a camera upside down.
 pub fn vector_from_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r)).scaled_axis()
 }
