@@ -72,6 +72,30 @@ pub struct BodyModel {
     pub rigid: [f64; 21],
 }
 
+/// The node of each vbhas16 joint in `skeleton`, every parent as in
+/// vbhas16.
+///
+/// # Errors
+/// [`ReconError::Invalid`] naming the missing joints, or the first joint
+/// that hangs from another parent.
+fn vbhas16_nodes(skeleton: &Skeleton) -> Result<[usize; 16]> {
+    let nodes = find_vbhas16(|name| skeleton.index_of(name)).map_err(|missing| {
+        ReconError::invalid(format!(
+            "the skeleton is not vbhas16: it lacks {}",
+            missing.join(", ")
+        ))
+    })?;
+    for (k, &node) in nodes.iter().enumerate() {
+        if skeleton.joints[node].parent != VBHAS16_PARENTS[k].map(|p| nodes[p]) {
+            return Err(ReconError::invalid(format!(
+                "joint {} of the skeleton hangs from another parent than in vbhas16",
+                VBHAS16_JOINTS[k]
+            )));
+        }
+    }
+    Ok(nodes)
+}
+
 impl BodyModel {
     /// The model of a vbhas16 skeleton (the default one, or a motion
     /// retargeted by `retarget_vbhas16`).
@@ -80,25 +104,11 @@ impl BodyModel {
     /// [`ReconError::Invalid`] when a vbhas16 joint is missing (naming
     /// them), a parent differs from vbhas16's, or a bone has no length.
     pub fn from_skeleton(skeleton: &Skeleton) -> Result<BodyModel> {
-        let nodes = find_vbhas16(|name| skeleton.index_of(name)).map_err(|missing| {
-            ReconError::invalid(format!(
-                "the skeleton is not vbhas16: it lacks {}",
-                missing.join(", ")
-            ))
-        })?;
+        let nodes = vbhas16_nodes(skeleton)?;
         let metres = skeleton.unit.metres();
         let mut offsets = [DVec3::ZERO; 16];
-        for (k, &node) in nodes.iter().enumerate() {
-            let parent = skeleton.joints[node].parent;
-            if parent != VBHAS16_PARENTS[k].map(|p| nodes[p]) {
-                return Err(ReconError::invalid(format!(
-                    "joint {} of the skeleton hangs from another parent than in vbhas16",
-                    VBHAS16_JOINTS[k]
-                )));
-            }
-            if k > 0 {
-                offsets[k] = skeleton.joints[node].offset * metres;
-            }
+        for (k, &node) in nodes.iter().enumerate().skip(1) {
+            offsets[k] = skeleton.joints[node].offset * metres;
         }
         Self::from_offsets(offsets)
     }
@@ -140,9 +150,7 @@ impl BodyModel {
     /// # Errors
     /// As [`BodyModel::from_skeleton`].
     pub fn apply_to(&self, skeleton: &Skeleton) -> Result<Skeleton> {
-        Self::from_skeleton(skeleton)?;
-        let nodes = find_vbhas16(|name| skeleton.index_of(name))
-            .map_err(|missing| ReconError::invalid(missing.join(", ")))?;
+        let nodes = vbhas16_nodes(skeleton)?;
         let mut out = skeleton.clone();
         let metres = skeleton.unit.metres();
         for (k, &node) in nodes.iter().enumerate().skip(1) {
