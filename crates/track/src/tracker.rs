@@ -1751,25 +1751,22 @@ fn fixed_block(anchor: DVec2, distal: DVec2, aspect: f64, params: &TrackParams) 
 }
 
 /// The background of a clip of `count` frames, from the sample
-/// [`background_sample`] picks (`frame` decodes one, called in parallel),
-/// when `params` ask for it; a clip without a static background gives
-/// `None` and the warning why.
-fn clip_background<F>(
+/// [`background_sample`] picks (`sample` gives those frames: decoded, or
+/// borrowed from memory), when `params` ask for it; a clip without a
+/// static background gives `None` and the warning why.
+fn clip_background<F, B>(
     count: usize,
     params: &TrackParams,
-    frame: F,
+    sample: F,
 ) -> Result<(Option<Background>, Vec<String>)>
 where
-    F: Fn(usize) -> Result<Frame> + Sync,
+    F: FnOnce(&[usize]) -> Result<Vec<B>>,
+    B: std::borrow::Borrow<Frame> + Sync,
 {
     if params.background_weight <= 0.0 {
         return Ok((None, Vec::new()));
     }
-    let ks = background_sample(count, params.background_frames);
-    let sample = ks
-        .par_iter()
-        .map(|&k| frame(k))
-        .collect::<Result<Vec<Frame>>>()?;
+    let sample = sample(&background_sample(count, params.background_frames))?;
     Ok(match Background::from_sample(&sample) {
         Ok(bg) => (Some(bg), Vec::new()),
         Err(e) => (None, vec![format!("background cue off: {e}")]),
@@ -1887,7 +1884,9 @@ pub fn track_frames(
     params.validate()?;
     seed.check(frames.len(), size)?;
     // Frames of another size leave the cue off here and fail in `run`.
-    let background = clip_background(frames.len(), params, |k| Ok(frames[k].clone()))?;
+    let background = clip_background(frames.len(), params, |ks| {
+        Ok(ks.iter().map(|&k| &frames[k]).collect())
+    })?;
     run(
         frames.len(),
         size,
@@ -1923,7 +1922,11 @@ pub fn track_files(
     let size = crate::frames::check_frame_sizes(paths)?;
     params.validate()?;
     seed.check(paths.len(), size)?;
-    let background = clip_background(paths.len(), params, |k| crate::read_frame(&paths[k]))?;
+    let background = clip_background(paths.len(), params, |ks| {
+        ks.par_iter()
+            .map(|&k| crate::read_frame(&paths[k]))
+            .collect()
+    })?;
     run(
         paths.len(),
         size,
