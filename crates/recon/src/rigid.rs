@@ -547,9 +547,11 @@ mod tests {
     #[test]
     fn noise_free_clip_stays_exact() {
         // One real pose gliding at 1 m/s: exact 2D and no acceleration, so
-        // the truth is the cost's zero; started on it or 2 cm off (and not
-        // rigid), the stage ends on it. From 2 cm, bones near the plane
-        // across their ray converge slowly (about 18 iterations).
+        // the truth is the cost's zero; started on it or 1 cm off (and not
+        // rigid), the stage ends on it. Seen from the front the right thigh
+        // is nearly across its ray: 2 cm takes the knee over, onto its
+        // mirror, which is another zero (29 mm off even after 100
+        // iterations).
         let sc = clip_scene();
         let world: Vec<[DVec3; 16]> = (0..30)
             .map(|k| sc.truth[0].map(|x| x + DVec3::new(k as f64 / 30.0, 0.0, 0.0)))
@@ -560,7 +562,7 @@ mod tests {
             rigid_iterations: 30,
             ..Default::default()
         };
-        for start in [truth.clone(), disturb(&truth, 0.02)] {
+        for start in [truth.clone(), disturb(&truth, 0.01)] {
             let mut pts = start;
             refine_rigid(&obs, &sc.model, &params, &mut pts).unwrap();
             let gap = max_gap(&pts, &truth);

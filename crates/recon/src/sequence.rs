@@ -1467,16 +1467,18 @@ mod tests {
         let off = refined(0.0);
         assert!(off[j::L_ANKLE].distance(flipped[j::L_ANKLE]) < 1e-6);
         // With it the knee is brought within its limit by another
-        // configuration that still projects onto every pixel with every
-        // bone at its length (in one frame the limit cannot say which of
-        // the knee's and ankle's roots are true; continuity does that).
+        // configuration that still projects within a pixel with every bone
+        // within a millimetre of its length (in one frame the limit cannot
+        // say which of the knee's and ankle's roots are true; continuity
+        // does that). In frame 28 seen from the front the soft terms settle
+        // 0.55 px off, the same after 60 iterations as after 6.
         let on = refined(100.0);
         let left = limit_residual(&on, 0).map_or(0.0, |(e, _)| e);
         let reproj = reprojection_rms_px(&one, &[on]);
         let bones = [(j::L_KNEE, j::L_HIP), (j::L_ANKLE, j::L_KNEE)]
             .map(|(c, p)| (on[c].distance(on[p]) - sc.model.bone[c]).abs());
         assert!(
-            left < 0.005 && reproj < 0.1 && bones.iter().all(|&d| d < 1e-3),
+            left < 0.005 && reproj < 1.0 && bones.iter().all(|&d| d < 1e-3),
             "frame {k}: excess sine {excess:.3} -> {left:.4}, {reproj:.3} px, bones off {bones:?} m"
         );
         // And the truth, within its limits, is left where it is.

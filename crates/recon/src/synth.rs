@@ -53,9 +53,10 @@ pub fn scene(motion: &Motion, distance_m: f64, azimuth_deg: f64, hfov_deg: f64) 
         return Err(ReconError::invalid("the motion has no frames"));
     }
     let mean = truth.iter().map(|p| p[0]).sum::<DVec3>() / truth.len() as f64;
-    // The body's facing in frame 0: left hip minus right hip, turned.
+    // The body's facing in frame 0 from its left (left hip minus right
+    // hip), Y up: a body whose left is +X faces +Z.
     let left = truth[0][1] - truth[0][2];
-    let fwd = DVec3::new(left.z, 0.0, -left.x).normalize_or(DVec3::Z);
+    let fwd = DVec3::new(-left.z, 0.0, left.x).normalize_or(DVec3::Z);
     let fwd = glam::DQuat::from_rotation_y(azimuth_deg.to_radians()) * fwd;
     let chest = truth[0][3].y;
     let eye = DVec3::new(mean.x, chest, mean.z) + fwd * distance_m;

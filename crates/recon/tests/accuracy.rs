@@ -6,7 +6,9 @@
 
 use glam::DVec3;
 use vbhas_eval::{eval_3d, Joints3d, Report3d};
-use vbhas_motion::{read_bvh, BvhReadOptions, Motion, VBHAS16_JOINTS, VBHAS16_PARENTS};
+use vbhas_motion::{
+    read_asf_amc, read_bvh, AsfReadOptions, BvhReadOptions, Motion, VBHAS16_JOINTS, VBHAS16_PARENTS,
+};
 use vbhas_recon::synth::{add_noise, scene, Scene};
 use vbhas_recon::{observations, ray_sphere, reconstruct, Cue, ReconParams, Solver, SOLVE_ORDER};
 
@@ -16,6 +18,19 @@ fn clip(name: &str, frames: usize) -> Motion {
         env!("CARGO_MANIFEST_DIR")
     );
     let m = read_bvh(path.as_ref(), BvhReadOptions::default()).expect("fixture");
+    let m = m.resample(30.0).expect("resample");
+    m.slice(0, frames.min(m.frames())).expect("slice")
+}
+
+/// The first `frames` of CMU 86_01 (ASF/AMC) at 30 fps.
+fn cmu86_01(frames: usize) -> Motion {
+    let dir = format!("{}/../../fixtures/cmu86", env!("CARGO_MANIFEST_DIR"));
+    let m = read_asf_amc(
+        format!("{dir}/86.asf").as_ref(),
+        format!("{dir}/86_01.amc").as_ref(),
+        AsfReadOptions::default(),
+    )
+    .expect("fixture");
     let m = m.resample(30.0).expect("resample");
     m.slice(0, frames.min(m.frames())).expect("slice")
 }
@@ -51,14 +66,11 @@ fn run_with(
 
 #[test]
 fn exact_2d_sequence_solver_resolves_every_ambiguity() {
-    // Issue 7 item 6: exact 2D, true skeleton and camera, ≤ 5 mm MPJPE.
-    // Held on 131_03; 131_01 reaches 8.6 mm (2026-12-23) since its scene's
-    // camera is the level one it was meant to be (before, a rotation fit
-    // that returned the identity for a half turn turned it upside down,
-    // the subject outside the image, where it reached 1.3 mm), so it is
-    // held at what it reaches and `exact_2d_131_01_reaches_the_target`
-    // waits for the target.
-    for (name, bound) in [("131_01.bvh", 10.0), ("131_03.bvh", 5.0)] {
+    // Issue 7 item 6: exact 2D, true skeleton and camera, ≤ 5 mm MPJPE,
+    // seen from the front (2026-12-24: 1.6 and 2.1 mm on these 120
+    // frames). Other views and whole clips are
+    // `exact_2d_every_view_reaches_the_target`.
+    for name in ["131_01.bvh", "131_03.bvh"] {
         let sc = scene(&clip(name, 120), 4.0, 0.0, 50.0).expect("scene");
         let (seq, rec) = run(&sc, &sc.track, Solver::Sequence);
         let (book, _) = run(&sc, &sc.track, Solver::Book);
@@ -67,7 +79,7 @@ fn exact_2d_sequence_solver_resolves_every_ambiguity() {
             "{name}: sequence {s:.1} mm (PA {:.1}), book {b:.1} mm",
             seq.pa_mpjpe_mm.unwrap()
         );
-        assert!(s <= bound, "{name}: sequence MPJPE {s:.1} mm");
+        assert!(s <= 5.0, "{name}: sequence MPJPE {s:.1} mm");
         assert!(
             rec.log.reprojection_rms_px < 0.5,
             "{name}: {} px",
@@ -91,12 +103,28 @@ fn exact_2d_sequence_solver_resolves_every_ambiguity() {
 }
 
 #[test]
-#[ignore = "issue 7's 5 mm is not reached on 131_01 (8.6 mm, 2026-12-23)"]
-fn exact_2d_131_01_reaches_the_target() {
-    let sc = scene(&clip("131_01.bvh", 120), 4.0, 0.0, 50.0).expect("scene");
-    let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
-    let s = seq.mpjpe_mm.unwrap();
-    assert!(s <= 5.0, "131_01: sequence MPJPE {s:.1} mm");
+#[ignore = "slow in debug, and not reached: 86_01 0:600 6.2 mm from the front, up to 28.0 mm from other views (2026-12-24)"]
+fn exact_2d_every_view_reaches_the_target() {
+    // Issue 7 item 6's 5 mm on whole clips, from eight headings 45° apart.
+    let clips = [
+        ("131_01", clip("131_01.bvh", usize::MAX)),
+        ("131_03", clip("131_03.bvh", usize::MAX)),
+        ("01_01", clip("01_01.bvh", usize::MAX)),
+        ("86_01", cmu86_01(600)),
+    ];
+    let mut misses = Vec::new();
+    for (name, motion) in &clips {
+        for azimuth in (0..8).map(|k| 45.0 * k as f64) {
+            let sc = scene(motion, 4.0, azimuth, 50.0).expect("scene");
+            let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
+            let s = seq.mpjpe_mm.unwrap();
+            eprintln!("{name} from {azimuth}°: {s:.1} mm");
+            if s > 5.0 {
+                misses.push(format!("{name} from {azimuth}°: {s:.1} mm"));
+            }
+        }
+    }
+    assert!(misses.is_empty(), "{misses:?}");
 }
 
 #[test]
@@ -127,15 +155,15 @@ fn t_rec_1_first_frame_roots_hold_the_truth_and_cues_pick_it() {
 }
 
 #[test]
-#[ignore = "the book's choices are wrong in this view: 3 of 12 right on 131_01, 0 of 12 on 131_03 (2026-12-23)"]
+#[ignore = "the book's choices are wrong: 0 of 12 right on 131_01 from the front (2026-12-24)"]
 fn t_rec_1_the_book_cues_pick_the_truth() {
     // T-REC-1's second half: the book's cues (anatomy, then the near root
     // when undecided; no brightness) choose the truth for at least 90 % of
     // the two-root joints. It held (2026-12-14) only while a rotation fit
-    // turned this scene's camera upside down; with the level camera it
-    // was meant to have, 3 of 12 are right (131_03, whose camera was never
-    // wrong: 0 of 12), so the book's choice of the key triangle's twin or
-    // of its cues fails in this view.
+    // turned this scene's camera upside down; with the level camera, 3 of
+    // 12 were right seen from behind, and 0 of 12 from the front (this
+    // scene since 2026-12-24): the key triangle is right, the hips, knees,
+    // ankles, wrists and head take the mirror root.
     let sc = scene(&clip("131_01.bvh", 1), 4.0, 0.0, 50.0).expect("scene");
     let (r, t) = sc.view.cam_from_world();
     let cam: Vec<DVec3> = sc.truth[0].iter().map(|&x| r * x + t).collect();
@@ -207,13 +235,15 @@ fn noisy_2d_sequence_solver_bounds_on_a_walk() {
         "131_01, 2 px noise: 0:120 default {:.1} / {:.1} mm; 0:60 default {:.1} / {:.1} mm, basin search + limits {:.1} / {:.1} mm; 0:120 exact 2D with them {:.1} / {:.1} mm",
         default.0, default.1, plain.0, plain.1, flipped.0, flipped.1, exact.0, exact.1
     );
-    // Reached (2026-12-23, with the scene's camera level as meant; the
-    // figures of 2026-12-14 came from an upside-down camera, see
-    // `exact_2d_sequence_solver_resolves_every_ambiguity`): 0:120 default
-    // 95.1 / 83.3 mm; 0:60 default 70.7 / 59.2 mm, the search 73.1 / 62.5
-    // mm (no gain here); exact 2D with the search 8.4 / 13.3 mm.
+    // Reached (2026-12-24, seen from the front): 0:120 default 98.4 /
+    // 85.2 mm; 0:60 default 73.5 / 57.6 mm, the search 72.1 / 51.1 mm;
+    // exact 2D with the search 1.6 / 1.4 mm.
     assert!(default.0 <= 100.0 && default.1 <= 88.0, "{default:?}");
-    assert!(plain.0 <= 75.0 && plain.1 <= 63.0, "{plain:?}");
-    assert!(flipped.0 <= 77.0 && flipped.1 <= 66.0, "{flipped:?}");
-    assert!(exact.0 <= 10.0, "exact 2D with the basin search: {exact:?}");
+    assert!(plain.0 <= 76.0 && plain.1 <= 60.0, "{plain:?}");
+    assert!(flipped.0 <= 75.0 && flipped.1 <= 54.0, "{flipped:?}");
+    assert!(
+        flipped.1 < plain.1,
+        "the search gains PA-MPJPE: {flipped:?} against {plain:?}"
+    );
+    assert!(exact.0 <= 5.0, "exact 2D with the basin search: {exact:?}");
 }
