@@ -77,8 +77,8 @@ pub use detect::{
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
 pub use pose::{
-    key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams, PoseSolution,
-    StartReport,
+    focal_for_hfov, key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams,
+    PoseSolution, StartReport, FALLBACK_HFOV_DEG,
 };
 pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,

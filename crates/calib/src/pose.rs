@@ -110,6 +110,17 @@ impl KeyTriangle {
     }
 }
 
+/// The horizontal field of view assumed when the focal length is not
+/// known, degrees (spec 02 §3.9 `[O]`, book erratum 13: the book never
+/// estimates it): a normal lens.
+pub const FALLBACK_HFOV_DEG: f64 = 50.0;
+
+/// The focal length, pixels, of an image `width_px` wide seen over a
+/// horizontal field of view of `hfov_deg`: `(W/2) / tan(hfov/2)`.
+pub fn focal_for_hfov(hfov_deg: f64, width_px: f64) -> f64 {
+    0.5 * width_px / (0.5 * hfov_deg).to_radians().tan()
+}
+
 /// Options of [`key_triangle_pose`]; defaults from spec 02 §3.9 and §7.4.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseParams {
@@ -860,6 +871,14 @@ fn rigid_fit(x: &[Vector3<f64>; 3], y: &[Vector3<f64>; 3]) -> Option<(Matrix3<f6
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_field_of_view_gives_its_focal_length() {
+        // 90° sees half the width at unit depth per side: f = W/2; the
+        // fallback on 640 px is the 686.2 px `vbhas recon` warns of.
+        assert!((focal_for_hfov(90.0, 640.0) - 320.0).abs() < 1e-9);
+        assert!((focal_for_hfov(FALLBACK_HFOV_DEG, 640.0) - 686.24).abs() < 0.01);
+    }
 
     fn intrinsics() -> Intrinsics {
         Intrinsics {

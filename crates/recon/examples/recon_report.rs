@@ -11,11 +11,13 @@
 //! `tools/recon_report.sh` runs it on the four clips, full length.
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
-//! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N]
+//! [--distance 4] [--azimuth 0] [--hfov 50] [--accel M/S²] [--iterations N]
 //! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--noise-only]`
 //! (`--noise-only`: only the 2 px noise case with the true skeleton and
 //! camera, only the `sequence` solver, for slow options; `--prior W`: the
-//! prior at weight W in the root choices too, `prior_lift`).
+//! prior at weight W in the root choices too, `prior_lift`; `--hfov`: the
+//! scene camera's horizontal field of view, degrees, while the "no f" rows
+//! assume `vbhas_calib::FALLBACK_HFOV_DEG` as `vbhas recon` does).
 
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
@@ -38,6 +40,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let fps: f64 = get("--fps").map_or(Ok(30.0), |s| s.parse())?;
     let distance: f64 = get("--distance").map_or(Ok(4.0), |s| s.parse())?;
     let azimuth: f64 = get("--azimuth").map_or(Ok(0.0), |s| s.parse())?;
+    let hfov: f64 = get("--hfov").map_or(Ok(50.0), |s| s.parse())?;
     let mut motion = match get("--asf") {
         Some(asf) => read_asf_amc(asf.as_ref(), &clip, AsfReadOptions::default())?,
         None => read_bvh(&clip, BvhReadOptions::default())?,
@@ -47,7 +50,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let (a, b) = r.split_once(':').ok_or("--frames A:B")?;
         motion = motion.slice(a.parse()?, b.parse::<usize>()?.min(motion.frames()))?;
     }
-    let sc = scene(&motion, distance, azimuth, 50.0)?;
+    let sc = scene(&motion, distance, azimuth, hfov)?;
     let truth = joints(&sc.truth, fps);
     let mut params = ReconParams::default();
     if let Some(a) = get("--accel") {
@@ -83,13 +86,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "case", "solver", "MPJPE mm", "PA mm", "BVH MPJPE", "BVH PA", "BVH-pts mm", "secs"
     );
     let noisy = add_noise(&sc.track, 2.0, 1);
-    // Default skeleton, no focal length: the 50° HFOV fallback (the truth
-    // camera is also 50°) and the default camera→world mapping; PA-MPJPE
-    // is what compares, as the world frames differ.
+    // Default skeleton, no focal length: `vbhas recon`'s HFOV fallback (the
+    // scene's own unless --hfov says otherwise) and the default
+    // camera→world mapping; PA-MPJPE is what compares, as the world frames
+    // differ.
     let default_skeleton = vbhas16_skeleton(1.75, Unit::M)?;
     let default_model = BodyModel::from_skeleton(&default_skeleton)?;
     let true_skeleton = retarget_vbhas16(&motion, None)?.skeleton;
-    let fallback = View::focal_only(sc.view.camera.intrinsics.fx, [640, 480]);
+    let fallback = View::hfov_only(vbhas_calib::FALLBACK_HFOV_DEG, [640, 480]);
     type Case<'a> = (
         &'a str,
         &'a vbhas_motion::Track2d,

@@ -43,6 +43,15 @@ impl View {
         }
     }
 
+    /// [`View::focal_only`] for a camera of horizontal field of view
+    /// `hfov_deg` (the focal length `0.5 · width / tan(hfov / 2)`).
+    pub fn hfov_only(hfov_deg: f64, size: [u32; 2]) -> View {
+        View::focal_only(
+            0.5 * size[0] as f64 / (0.5 * hfov_deg).to_radians().tan(),
+            size,
+        )
+    }
+
     /// World→camera rotation as glam.
     pub fn cam_from_world(&self) -> (DMat3, DVec3) {
         let r = self.camera.pose.rotation();

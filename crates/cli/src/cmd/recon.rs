@@ -9,6 +9,7 @@ use crate::io::{
 use crate::msg;
 use anyhow::Context;
 use std::path::{Path, PathBuf};
+use vbhas_calib::FALLBACK_HFOV_DEG;
 use vbhas_motion::camera::CameraDocument;
 use vbhas_motion::camera::RigDocument;
 use vbhas_motion::{bvh_bytes, fit_vbhas16_report, vbhas16_skeleton, Skeleton, Track2d, Unit};
@@ -155,11 +156,12 @@ fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
             )))
         }
         None => {
-            let f = 0.5 * size[0] as f64 / 25f64.to_radians().tan();
+            let view = View::hfov_only(FALLBACK_HFOV_DEG, size);
             msg::warn(format_args!(
-                "no --camera or --focal: assuming a 50° horizontal field of view (f = {f:.1} px)"
+                "no --camera or --focal: assuming a {FALLBACK_HFOV_DEG}° horizontal field of view (f = {:.1} px)",
+                view.camera.intrinsics.fx
             ));
-            f
+            return Ok(view);
         }
     };
     Ok(View::focal_only(f, size))

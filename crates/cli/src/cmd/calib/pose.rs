@@ -10,8 +10,8 @@ use serde::Serialize;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use vbhas_calib::{
-    key_triangle_pose, vector_from_rotation, Camera, CameraDocument, Distortion, Intrinsics,
-    KeyTriangle, KeyTrianglePose, Pose, PoseParams,
+    focal_for_hfov, key_triangle_pose, vector_from_rotation, Camera, CameraDocument, Distortion,
+    Intrinsics, KeyTriangle, KeyTrianglePose, Pose, PoseParams, FALLBACK_HFOV_DEG,
 };
 use vbhas_motion::{read_bvh, BvhReadOptions, JointMap, JointState, Track2d, VBHAS16_JOINTS};
 
@@ -314,11 +314,9 @@ pub fn run(args: PoseArgs) -> anyhow::Result<()> {
             let f = match (focal, size) {
                 (Some(f), _) => f,
                 (None, Some([w, _])) => {
-                    // Spec 02 §3.9: a 50° horizontal field of view when the
-                    // focal length is unknown.
-                    let f = (w as f64 / 2.0) / 25f64.to_radians().tan();
+                    let f = focal_for_hfov(FALLBACK_HFOV_DEG, w as f64);
                     msg::warn(format_args!(
-                        "no --focal: assuming a 50° horizontal field of view, f = {f:.1} px"
+                        "no --focal: assuming a {FALLBACK_HFOV_DEG}° horizontal field of view, f = {f:.1} px"
                     ));
                     f
                 }
