@@ -3,6 +3,10 @@
 //! (exact 2D and 2 px noise; there also `seq+len`, the sequence solver
 //! fitting the subject's proportions, `fit_lengths`, whose bone ratios
 //! against the truth's close the report).
+//! A fifth case, `limbs ±0.5 %`, is exact 2D through the true camera on
+//! the true skeleton with its limb bones 0.5 % off (thighs, upper arms
+//! and head longer, shanks and forearms shorter): how much a skeleton
+//! that is nearly right costs.
 //! The sequence solver runs without its rigid stage (`seq-soft`) and with
 //! it (`sequence`, the default). Each result is also fitted to its skeleton
 //! and written as a BVH in centimetres, as `vbhas recon` does; that BVH,
@@ -94,6 +98,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let default_model = BodyModel::from_skeleton(&default_skeleton)?;
     let true_skeleton = retarget_vbhas16(&motion, None)?.skeleton;
     let fallback = View::hfov_only(vbhas_calib::FALLBACK_HFOV_DEG, [640, 480]);
+    let off_limbs = limbs_off(&sc.model, 0.005)?;
+    let off_skeleton = off_limbs.apply_to(&true_skeleton)?;
     type Case<'a> = (
         &'a str,
         &'a vbhas_motion::Track2d,
@@ -101,7 +107,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &'a Skeleton,
         &'a View,
     );
-    let cases: [Case; 4] = [
+    let cases: [Case; 5] = [
         (
             "exact 2D, true skeleton+camera",
             &sc.track,
@@ -114,6 +120,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &noisy,
             &sc.model,
             &true_skeleton,
+            &sc.view,
+        ),
+        (
+            "exact 2D, limbs ±0.5 %, camera",
+            &sc.track,
+            &off_limbs,
+            &off_skeleton,
             &sc.view,
         ),
         (
@@ -234,6 +247,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         show(&format!("fitted, {label}"), m);
     }
     Ok(())
+}
+
+/// `model` with its limb bones and head `share` longer or shorter:
+/// thighs, upper arms and head longer, shanks and forearms shorter.
+fn limbs_off(model: &BodyModel, share: f64) -> Result<BodyModel, Box<dyn std::error::Error>> {
+    use vbhas_motion::VBHAS16_JOINTS as J;
+    let at = |name: &str| J.iter().position(|n| *n == name).expect("a vbhas16 joint");
+    let mut offsets = model.offsets;
+    for (names, sign) in [
+        (&["L_Knee", "R_Knee", "L_Elbow", "R_Elbow", "Head"][..], 1.0),
+        (&["L_Ankle", "R_Ankle", "L_Wrist", "R_Wrist"][..], -1.0),
+    ] {
+        for name in names {
+            offsets[at(name)] *= 1.0 + sign * share;
+        }
+    }
+    Ok(BodyModel::from_offsets(offsets)?)
 }
 
 /// The left and right joint of each length group (the same joint twice
