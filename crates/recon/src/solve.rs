@@ -386,8 +386,7 @@ fn lift_frame(
     params: &ReconParams,
     log: &mut Vec<Decision>,
     conf: &mut [f64; 16],
-) -> ([DVec3; 16], f64) {
-    let mut misfit = 0.0;
+) -> [DVec3; 16] {
     let mut p = [DVec3::ZERO; 16];
     for (i, &jk) in KEY_JOINTS.iter().enumerate() {
         p[jk] = key[i];
@@ -434,7 +433,6 @@ fn lift_frame(
         p[child] = match roots {
             Roots::Tangent(x) => x,
             Roots::Miss { point, distance_m } => {
-                misfit += (distance_m - len) / len;
                 if (distance_m - len) / len <= params.length_adjust_tol {
                     if k == 0 {
                         // The book adjusts the skeleton: for good, in frame 0.
@@ -481,7 +479,40 @@ fn lift_frame(
             log.push(decision);
         }
     }
-    (p, misfit)
+    p
+}
+
+/// How far the joints lifted from `joint` at `x` in frame `k` (its
+/// subtree in [`SOLVE_ORDER`]) miss their bones at best: each ray's miss
+/// relative to its bone, summed, with every two-root joint taking the root
+/// under which its own subtree misses least. Free of the cues, so a wrong
+/// choice below cannot make a key-triangle pose look worse than it is.
+fn subtree_misfit(
+    obs: &Observations,
+    k: usize,
+    joint: usize,
+    x: DVec3,
+    model: &BodyModel,
+    tangent_tol: f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for &(child, _) in SOLVE_ORDER.iter().filter(|&&(_, known)| known == joint) {
+        let Some(ray) = obs.rays[k][child] else {
+            continue;
+        };
+        let len = link(model, child, joint);
+        let below = |y| subtree_misfit(obs, k, child, y, model, tangent_tol);
+        sum += if len < ZERO_BONE_M {
+            below(x)
+        } else {
+            match ray_sphere(ray, x, len, tangent_tol) {
+                Roots::Two { near, far } => below(near).min(below(far)),
+                Roots::Tangent(y) => below(y),
+                Roots::Miss { point, distance_m } => (distance_m - len) / len + below(point),
+            }
+        };
+    }
+    sum
 }
 
 /// Spec 02 §3.10 cue 3: nearer regions are brighter, so a child brighter
@@ -563,30 +594,22 @@ pub fn reconstruct_book(
     let mut conf = vec![[0.0; 16]; obs.len()];
     // Frame 0's triangle [O]: the book has one pose, P3P up to four. Take
     // the one under which the rest of the body fits its bones best (rays
-    // missing their spheres by least, summed relative to the bone), the
-    // most upright-facing on a tie.
+    // missing their spheres by least, summed relative to the bone, over
+    // the best of each joint's roots), the most upright-facing on a tie.
     let mut best: Option<(f64, usize)> = None;
     for (c, key) in first.iter().enumerate() {
-        let (mut m, mut log, mut cf) = (model.clone(), Vec::new(), [0.0; 16]);
-        let (_, misfit) = lift_frame(
-            obs,
-            0,
-            *key,
-            &mut m,
-            &[],
-            frame0,
-            view,
-            params,
-            &mut log,
-            &mut cf,
-        );
+        let misfit: f64 = KEY_JOINTS
+            .iter()
+            .zip(key)
+            .map(|(&jk, &x)| subtree_misfit(obs, 0, jk, x, &model, params.tangent_tol))
+            .sum();
         if best.is_none_or(|(b, _)| misfit < b - 1e-9) {
             best = Some((misfit, c));
         }
     }
     let chosen = best.map_or(0, |b| b.1);
     key_frames[0].chosen = chosen;
-    let (p0, _) = lift_frame(
+    let p0 = lift_frame(
         obs,
         0,
         first[chosen],
@@ -625,7 +648,7 @@ pub fn reconstruct_book(
             chosen: 0,
             residual_m: if residual.is_finite() { residual } else { 0.0 },
         });
-        let (p, _) = lift_frame(
+        let p = lift_frame(
             obs,
             k,
             key,
