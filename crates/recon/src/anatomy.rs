@@ -2,7 +2,7 @@
 //! and HLS brightness (book §2.1.3.2; spec 02 §3.10, rule formalisation
 //! ours).
 
-use crate::model::j;
+use crate::model::{j, BodyModel, RIGID_PAIRS};
 use glam::DVec3;
 use image::RgbImage;
 
@@ -79,6 +79,34 @@ pub fn violates(joint: usize, cand: DVec3, p: &[DVec3; 16]) -> bool {
     }
 }
 
+/// How far a root may break a rigid distance of the skeleton, as a share
+/// of the distance `[O]`: 1 % (a few mm on the trunk), so that with noisy
+/// 2D both roots break it and the rule abstains.
+const RIGID_TOL: f64 = 0.01;
+
+/// Whether `cand` for `joint` breaks one of the skeleton's rigid distances
+/// to a joint already placed (`placed`): the pairs of
+/// [`crate::model::RIGID_PAIRS`] inside the trunk's two rigid bodies (the
+/// chest with neck and shoulders, the root with hips and chest), which no
+/// vbhas16 pose changes (`[O]`, a rule beyond the book's; the bones
+/// themselves hold by construction).
+pub(crate) fn breaks_rigid(
+    joint: usize,
+    cand: DVec3,
+    p: &[DVec3; 16],
+    placed: &[bool; 16],
+    model: &BodyModel,
+) -> bool {
+    RIGID_PAIRS.iter().zip(model.rigid).any(|(&(a, b), d)| {
+        let other = match (a == joint, b == joint) {
+            (true, _) => b,
+            (_, true) => a,
+            _ => return false,
+        };
+        placed[other] && (cand.distance(p[other]) - d).abs() > RIGID_TOL * d
+    })
+}
+
 /// Mean HLS lightness `(max + min)/2` of the `window`×`window` pixels
 /// round `px` (in [0, 1]); samples outside the image are skipped, `None`
 /// when none is inside.
@@ -141,6 +169,29 @@ mod tests {
         assert!(!violates(j::L_WRIST, DVec3::new(0.17, 1.25, 0.5), &q));
         // Hip hyperextension beyond 30°.
         assert!(violates(j::L_KNEE, DVec3::new(0.1, 0.7, -0.3), &p));
+    }
+
+    #[test]
+    fn rigid_distances_reject_a_hip_off_its_pelvis() {
+        // The body's own rest pose as the model: its trunk distances hold.
+        let p = body();
+        let offsets = std::array::from_fn(|k| {
+            vbhas_motion::VBHAS16_PARENTS[k].map_or(DVec3::ZERO, |q| p[k] - p[q])
+        });
+        let model = BodyModel::from_offsets(offsets).unwrap();
+        let mut placed = [false; 16];
+        for k in [j::CHEST, j::L_SHOULDER, j::R_SHOULDER, j::ROOT, j::L_HIP] {
+            placed[k] = true;
+        }
+        assert!(!breaks_rigid(j::R_HIP, p[j::R_HIP], &p, &placed, &model));
+        // The right hip swung 8 cm forward on its bone from the root: the
+        // chest and the other hip are now the wrong distance away.
+        let swung = p[j::ROOT] + DVec3::new(-0.06, -0.05, 0.08).normalize() * model.bone[j::R_HIP];
+        assert!(breaks_rigid(j::R_HIP, swung, &p, &placed, &model));
+        // Not placed, a partner does not count.
+        placed[j::L_HIP] = false;
+        placed[j::CHEST] = false;
+        assert!(!breaks_rigid(j::R_HIP, swung, &p, &placed, &model));
     }
 
     #[test]

@@ -2,9 +2,9 @@
 //! first frame's key triangle (book §2.1.3.1), and the book's solver
 //! (§2.1.3.2–2.1.3.3; spec 02 §3.10, §3.11).
 
-use crate::anatomy::{lightness, violates};
+use crate::anatomy::{breaks_rigid, lightness, violates};
 use crate::key_depths::key_depths;
-use crate::model::{BodyModel, KEY_JOINTS, SOLVE_ORDER};
+use crate::model::{j, BodyModel, KEY_JOINTS, SOLVE_ORDER};
 use crate::observe::{Observations, View};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::{ReconError, Result};
@@ -53,6 +53,13 @@ pub struct ReconParams {
     pub brightness_window_px: u32,
     /// The book solver's continuity reference `[B: previous]`.
     pub continuity: Continuity,
+    /// Book solver: the anatomy step also rejects a root that breaks a
+    /// rigid distance of the trunk (the chest's body: neck to shoulders;
+    /// the root's: hips to chest, hip to hip, the root by whether its hips
+    /// can keep them) by more than 1 % `[O]`: false (T-REC-1's first-frame
+    /// decisions 88.2 to 91.8 %, but the report's book rows move both
+    /// ways; `crates/recon/README.md`).
+    pub rigid_cue: bool,
     /// Sequence solver: 2D noise assumed, pixels `[O]`: 2.
     pub sigma_px: f64,
     /// Sequence solver: spread of the rigid distances, metres `[O]`: 0.005.
@@ -121,6 +128,7 @@ impl Default for ReconParams {
             key_iterations: 100,
             brightness_window_px: 7,
             continuity: Continuity::Previous,
+            rigid_cue: false,
             sigma_px: 2.0,
             sigma_bone_m: 0.005,
             accel_mps2: 100.0,
@@ -388,9 +396,12 @@ fn lift_frame(
     conf: &mut [f64; 16],
 ) -> [DVec3; 16] {
     let mut p = [DVec3::ZERO; 16];
+    // Joints placed from this frame's rays, for the rigid distances.
+    let mut placed = [false; 16];
     for (i, &jk) in KEY_JOINTS.iter().enumerate() {
         p[jk] = key[i];
         conf[jk] = obs.weight[k][jk];
+        placed[jk] = true;
     }
     let frame = obs.first_frame + k;
     let (cam_from_world, _) = view.cam_from_world();
@@ -448,7 +459,13 @@ fn lift_frame(
                 point
             }
             Roots::Two { near, far } => {
-                let bad = [violates(child, near, &p), violates(child, far, &p)];
+                let bad = [near, far].map(|x| {
+                    violates(child, x, &p)
+                        || (params.rigid_cue
+                            && (breaks_rigid(child, x, &p, &placed, model)
+                                || (child == j::ROOT
+                                    && !hips_can_fit(obs, k, x, &p, model, params.tangent_tol))))
+                });
                 let (pick_far, cue) = if bad[0] != bad[1] {
                     (bad[0], Cue::Anatomy)
                 } else if let Some(q) = prev.last() {
@@ -475,11 +492,48 @@ fn lift_frame(
                 }
             }
         };
+        placed[child] = true;
         if decision.roots != 1 {
             log.push(decision);
         }
     }
     p
+}
+
+/// Whether some pair of hip roots lifted from the root at `root` keeps
+/// the rigid distances of the root's body (each hip to the chest, hip to
+/// hip; [`breaks_rigid`]): the root's own rule, since its rigid partners
+/// are lifted from it. True when a hip is lost.
+fn hips_can_fit(
+    obs: &Observations,
+    k: usize,
+    root: DVec3,
+    p: &[DVec3; 16],
+    model: &BodyModel,
+    tangent_tol: f64,
+) -> bool {
+    let roots = |h: usize| {
+        obs.rays[k][h].map(|ray| ray_sphere(ray, root, model.bone[h], tangent_tol).candidates())
+    };
+    let (Some(left), Some(right)) = (roots(j::L_HIP), roots(j::R_HIP)) else {
+        return true;
+    };
+    let mut q = *p;
+    q[j::ROOT] = root;
+    let mut placed = [false; 16];
+    placed[j::CHEST] = true;
+    placed[j::ROOT] = true;
+    left.iter().any(|&l| {
+        if breaks_rigid(j::L_HIP, l, &q, &placed, model) {
+            return false;
+        }
+        let (mut q, mut placed) = (q, placed);
+        q[j::L_HIP] = l;
+        placed[j::L_HIP] = true;
+        right
+            .iter()
+            .any(|&r| !breaks_rigid(j::R_HIP, r, &q, &placed, model))
+    })
 }
 
 /// How far the joints lifted from `joint` at `x` in frame `k` (its

@@ -348,19 +348,13 @@ fn t_rec_1_anatomy_rules_never_reject_the_truth() {
 fn book_first_frame_decisions(
     poses: &[(Scene, [DVec3; 16])],
     with_image: bool,
+    params: &ReconParams,
 ) -> (usize, usize, usize, usize) {
     let (mut right, mut n, mut anat_right, mut anat) = (0, 0, 0, 0);
     for (sc, cam) in poses {
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let img = with_image.then(|| depth_falloff_image(sc, cam));
-        let rec = reconstruct_book(
-            &obs,
-            &sc.view,
-            &sc.model,
-            img.as_ref(),
-            &ReconParams::default(),
-        )
-        .expect("book");
+        let rec = reconstruct_book(&obs, &sc.view, &sc.model, img.as_ref(), params).expect("book");
         let p = &rec.camera_points[0];
         for d in rec.log.decisions.iter().filter(|d| d.roots == 2) {
             let known = SOLVE_ORDER.iter().find(|x| x.0 == d.joint).unwrap().1;
@@ -391,22 +385,37 @@ fn book_first_frame_decisions(
 fn t_rec_1_the_book_cues_pick_the_truth() {
     // T-REC-1's second half: the book solver's own first frame (key
     // triangle, then each joint from the neighbour it placed), anatomy and
-    // then brightness under depth-falloff lighting, take the root nearer
-    // the truth in at least 85 % of the decisions; the spec's 90 % is not reached (2026-12-24: 3,670
-    // of 4,160, 88.2 %, anatomy 313 of 333; without an image, anatomy and
-    // then the near root, 1,364 of 4,334, 31.5 %).
+    // then brightness under depth-falloff lighting. The book's rules take
+    // the root nearer the truth in at least 85 % of the decisions, short
+    // of the spec's 90 %; with the trunk's rigid distances as a rule too
+    // (`rigid_cue`) in at least 90 %. Reached (2026-12-24, 376 poses):
+    // the book's 3,670 of 4,160 (88.2 %; anatomy right in 313 of 333),
+    // 1,364 of 4,334 without an image (31.5 %: anatomy, then the near
+    // root); `rigid_cue` 3,833 of 4,176 (91.8 %; anatomy 1,096 of 1,126),
+    // 1,754 of 4,238 without an image (41.4 %).
     let poses = in_limit_poses();
-    let (right, n, ar, an) = book_first_frame_decisions(&poses, true);
-    let (right0, n0, ar0, an0) = book_first_frame_decisions(&poses, false);
+    let rigid = ReconParams {
+        rigid_cue: true,
+        ..ReconParams::default()
+    };
     let pc = |a: usize, b: usize| 100.0 * a as f64 / b.max(1) as f64;
-    eprintln!(
-        "{} poses: with the depth-falloff image {right} of {n} decisions right ({:.1} %; anatomy {ar} of {an}); without an image {right0} of {n0} ({:.1} %; anatomy {ar0} of {an0})",
-        poses.len(),
-        pc(right, n),
-        pc(right0, n0)
-    );
-    assert!(n >= 8 * poses.len(), "{n} decisions");
-    assert!(right * 100 >= n * 85, "{right} of {n}");
+    let mut reached = Vec::new();
+    for (name, params, image) in [
+        ("book", ReconParams::default(), true),
+        ("book, no image", ReconParams::default(), false),
+        ("rigid_cue", rigid.clone(), true),
+        ("rigid_cue, no image", rigid, false),
+    ] {
+        let (right, n, ar, an) = book_first_frame_decisions(&poses, image, &params);
+        eprintln!(
+            "{name}: {right} of {n} decisions right ({:.1} %; anatomy {ar} of {an})",
+            pc(right, n)
+        );
+        assert!(n >= 8 * poses.len(), "{name}: {n} decisions");
+        reached.push(pc(right, n));
+    }
+    assert!(reached[0] >= 85.0, "{reached:?}");
+    assert!(reached[2] >= 90.0, "{reached:?}");
 }
 
 #[test]
