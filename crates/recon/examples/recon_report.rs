@@ -12,10 +12,11 @@
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--accel M/S²] [--iterations N]
-//! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--noise-only]`
-//! (`--noise-only`: only the 2 px noise case with the true skeleton and
-//! camera, only the `sequence` solver, for slow options; `--prior W`: the
-//! prior at weight W in the root choices too, `prior_lift`).
+//! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--rigid-cue]
+//! [--noise-only]` (`--noise-only`: only the 2 px noise case with the true
+//! skeleton and camera, only the `sequence` solver, for slow options;
+//! `--prior W`: the prior at weight W in the root choices too,
+//! `prior_lift`; `--rigid-cue`: the book solver's `rigid_cue`).
 
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
@@ -64,6 +65,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(a) = get("--limit") {
         params.joint_limit_weight = a.parse()?;
+    }
+    if args.iter().any(|a| a == "--rigid-cue") {
+        params.rigid_cue = true;
     }
     if let Some(a) = get("--prior") {
         params.prior_weight = a.parse()?;
