@@ -10,10 +10,13 @@
 //!
 //! # Book
 //! - §2.1.3.1, eqs. 2-15 … 2-21: the key triangle's pose in frame 0, by
-//!   `vbhas_calib::key_triangle_pose` (every P3P solution kept).
+//!   `vbhas_calib::key_triangle_pose` (every P3P solution kept; the book
+//!   solver takes the one under which the body's rays meet their bones
+//!   best).
 //! - §2.1.3.2, eq. 2-22: each joint on its ray at a bone's length from a
 //!   known neighbour ([`ray_sphere`]), "centre to margin"
-//!   ([`SOLVE_ORDER`]); two roots decided by anatomy rules, then HLS
+//!   ([`SOLVE_ORDER`]); two roots decided by anatomy rules (optionally the
+//!   trunk's rigid distances too, `ReconParams::rigid_cue`), then HLS
 //!   brightness; a ray that misses its sphere adjusts the bone (spec 02
 //!   §3.10).
 //! - §2.1.3.3, eqs. 2-23, 2-24: later frames' key depths from the key

@@ -1,5 +1,5 @@
 //! Reconstruction accuracy on real CMU motion seen through a known camera
-//! (issue 7 item 6; spec 02 §6.3 T-REC-1, §6.4 T-REC-2/3): exact 2D is the
+//! (issue 7 item 6; spec 02 §6.4 T-REC-1/2/3): exact 2D is the
 //! projection of the clip retargeted onto vbhas16 (its true skeleton), so
 //! the truth is known to rounding. Short clips keep the tests fast; the
 //! full-length figures come from `tools/recon_report.sh`.
