@@ -80,8 +80,9 @@ pub fn violates(joint: usize, cand: DVec3, p: &[DVec3; 16]) -> bool {
 }
 
 /// How far a root may break a rigid distance of the skeleton, as a share
-/// of the distance `[O]`: 1 % (a few mm on the trunk), so that with noisy
-/// 2D both roots break it and the rule abstains.
+/// of the distance `[O]`: 1 % (a few mm on the trunk; a mirror root often
+/// keeps the distances to within a centimetre, and an absolute 1 cm
+/// decided worse in T-REC-1, `crates/recon/README.md`).
 const RIGID_TOL: f64 = 0.01;
 
 /// Whether `cand` for `joint` breaks one of the skeleton's rigid distances
