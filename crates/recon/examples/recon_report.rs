@@ -16,12 +16,13 @@
 //!
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--hfov 50] [--accel M/S²] [--iterations N]
-//! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--noise-only]`
-//! (`--noise-only`: only the 2 px noise case with the true skeleton and
-//! camera, only the `sequence` solver, for slow options; `--prior W`: the
-//! prior at weight W in the root choices too, `prior_lift`; `--hfov`: the
-//! scene camera's horizontal field of view, degrees, while the "no f" rows
-//! assume `vbhas_calib::FALLBACK_HFOV_DEG` as `vbhas recon` does).
+//! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--rigid-cue]
+//! [--noise-only]` (`--noise-only`: only the 2 px noise case with the true
+//! skeleton and camera, only the `sequence` solver, for slow options;
+//! `--prior W`: the prior at weight W in the root choices too,
+//! `prior_lift`; `--rigid-cue`: the book solver's `rigid_cue`; `--hfov`:
+//! the scene camera's horizontal field of view, degrees, while the "no f"
+//! rows assume `vbhas_calib::FALLBACK_HFOV_DEG` as `vbhas recon` does).
 
 use std::path::PathBuf;
 use vbhas_eval::{eval_3d, Joints3d};
@@ -71,6 +72,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if let Some(a) = get("--limit") {
         params.joint_limit_weight = a.parse()?;
+    }
+    if args.iter().any(|a| a == "--rigid-cue") {
+        params.rigid_cue = true;
     }
     if let Some(a) = get("--prior") {
         params.prior_weight = a.parse()?;

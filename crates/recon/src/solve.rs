@@ -2,9 +2,9 @@
 //! first frame's key triangle (book §2.1.3.1), and the book's solver
 //! (§2.1.3.2–2.1.3.3; spec 02 §3.10, §3.11).
 
-use crate::anatomy::{lightness, violates};
+use crate::anatomy::{breaks_rigid, lightness, violates};
 use crate::key_depths::key_depths;
-use crate::model::{BodyModel, KEY_JOINTS, SOLVE_ORDER};
+use crate::model::{j, BodyModel, KEY_JOINTS, SOLVE_ORDER};
 use crate::observe::{Observations, View};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::{ReconError, Result};
@@ -53,6 +53,13 @@ pub struct ReconParams {
     pub brightness_window_px: u32,
     /// The book solver's continuity reference `[B: previous]`.
     pub continuity: Continuity,
+    /// Book solver: the anatomy step also rejects a root that breaks a
+    /// rigid distance of the trunk (the chest's body: neck to shoulders;
+    /// the root's: hips to chest, hip to hip, the root by whether its hips
+    /// can keep them) by more than 1 % `[O]`: false (T-REC-1's first-frame
+    /// decisions 88.2 to 91.8 %, but the report's book rows move both
+    /// ways; `crates/recon/README.md`).
+    pub rigid_cue: bool,
     /// Sequence solver: 2D noise assumed, pixels `[O]`: 2.
     pub sigma_px: f64,
     /// Sequence solver: spread of the rigid distances, metres `[O]`: 0.005.
@@ -121,6 +128,7 @@ impl Default for ReconParams {
             key_iterations: 100,
             brightness_window_px: 7,
             continuity: Continuity::Previous,
+            rigid_cue: false,
             sigma_px: 2.0,
             sigma_bone_m: 0.005,
             accel_mps2: 100.0,
@@ -386,12 +394,14 @@ fn lift_frame(
     params: &ReconParams,
     log: &mut Vec<Decision>,
     conf: &mut [f64; 16],
-) -> ([DVec3; 16], f64) {
-    let mut misfit = 0.0;
+) -> [DVec3; 16] {
     let mut p = [DVec3::ZERO; 16];
+    // Joints placed from this frame's rays, for the rigid distances.
+    let mut placed = [false; 16];
     for (i, &jk) in KEY_JOINTS.iter().enumerate() {
         p[jk] = key[i];
         conf[jk] = obs.weight[k][jk];
+        placed[jk] = true;
     }
     let frame = obs.first_frame + k;
     let (cam_from_world, _) = view.cam_from_world();
@@ -434,7 +444,6 @@ fn lift_frame(
         p[child] = match roots {
             Roots::Tangent(x) => x,
             Roots::Miss { point, distance_m } => {
-                misfit += (distance_m - len) / len;
                 if (distance_m - len) / len <= params.length_adjust_tol {
                     if k == 0 {
                         // The book adjusts the skeleton: for good, in frame 0.
@@ -450,7 +459,13 @@ fn lift_frame(
                 point
             }
             Roots::Two { near, far } => {
-                let bad = [violates(child, near, &p), violates(child, far, &p)];
+                let bad = [near, far].map(|x| {
+                    violates(child, x, &p)
+                        || (params.rigid_cue
+                            && (breaks_rigid(child, x, &p, &placed, model)
+                                || (child == j::ROOT
+                                    && !hips_can_fit(obs, k, x, &p, model, params.tangent_tol))))
+                });
                 let (pick_far, cue) = if bad[0] != bad[1] {
                     (bad[0], Cue::Anatomy)
                 } else if let Some(q) = prev.last() {
@@ -477,11 +492,81 @@ fn lift_frame(
                 }
             }
         };
+        placed[child] = true;
         if decision.roots != 1 {
             log.push(decision);
         }
     }
-    (p, misfit)
+    p
+}
+
+/// Whether some pair of hip roots lifted from the root at `root` keeps
+/// the rigid distances of the root's body (each hip to the chest, hip to
+/// hip; [`breaks_rigid`]): the root's own rule, since its rigid partners
+/// are lifted from it. True when a hip is lost.
+fn hips_can_fit(
+    obs: &Observations,
+    k: usize,
+    root: DVec3,
+    p: &[DVec3; 16],
+    model: &BodyModel,
+    tangent_tol: f64,
+) -> bool {
+    let roots = |h: usize| {
+        obs.rays[k][h].map(|ray| ray_sphere(ray, root, model.bone[h], tangent_tol).candidates())
+    };
+    let (Some(left), Some(right)) = (roots(j::L_HIP), roots(j::R_HIP)) else {
+        return true;
+    };
+    let mut q = *p;
+    q[j::ROOT] = root;
+    let mut placed = [false; 16];
+    placed[j::CHEST] = true;
+    placed[j::ROOT] = true;
+    left.iter().any(|&l| {
+        if breaks_rigid(j::L_HIP, l, &q, &placed, model) {
+            return false;
+        }
+        let (mut q, mut placed) = (q, placed);
+        q[j::L_HIP] = l;
+        placed[j::L_HIP] = true;
+        right
+            .iter()
+            .any(|&r| !breaks_rigid(j::R_HIP, r, &q, &placed, model))
+    })
+}
+
+/// How far the joints lifted from `joint` at `x` in frame `k` (its
+/// subtree in [`SOLVE_ORDER`]) miss their bones at best: each ray's miss
+/// relative to its bone, summed, with every two-root joint taking the root
+/// under which its own subtree misses least. Free of the cues, so a wrong
+/// choice below cannot make a key-triangle pose look worse than it is.
+fn subtree_misfit(
+    obs: &Observations,
+    k: usize,
+    joint: usize,
+    x: DVec3,
+    model: &BodyModel,
+    tangent_tol: f64,
+) -> f64 {
+    let mut sum = 0.0;
+    for &(child, _) in SOLVE_ORDER.iter().filter(|&&(_, known)| known == joint) {
+        let Some(ray) = obs.rays[k][child] else {
+            continue;
+        };
+        let len = link(model, child, joint);
+        let below = |y| subtree_misfit(obs, k, child, y, model, tangent_tol);
+        sum += if len < ZERO_BONE_M {
+            below(x)
+        } else {
+            match ray_sphere(ray, x, len, tangent_tol) {
+                Roots::Two { near, far } => below(near).min(below(far)),
+                Roots::Tangent(y) => below(y),
+                Roots::Miss { point, distance_m } => (distance_m - len) / len + below(point),
+            }
+        };
+    }
+    sum
 }
 
 /// Spec 02 §3.10 cue 3: nearer regions are brighter, so a child brighter
@@ -563,30 +648,22 @@ pub fn reconstruct_book(
     let mut conf = vec![[0.0; 16]; obs.len()];
     // Frame 0's triangle [O]: the book has one pose, P3P up to four. Take
     // the one under which the rest of the body fits its bones best (rays
-    // missing their spheres by least, summed relative to the bone), the
-    // most upright-facing on a tie.
+    // missing their spheres by least, summed relative to the bone, over
+    // the best of each joint's roots), the most upright-facing on a tie.
     let mut best: Option<(f64, usize)> = None;
     for (c, key) in first.iter().enumerate() {
-        let (mut m, mut log, mut cf) = (model.clone(), Vec::new(), [0.0; 16]);
-        let (_, misfit) = lift_frame(
-            obs,
-            0,
-            *key,
-            &mut m,
-            &[],
-            frame0,
-            view,
-            params,
-            &mut log,
-            &mut cf,
-        );
+        let misfit: f64 = KEY_JOINTS
+            .iter()
+            .zip(key)
+            .map(|(&jk, &x)| subtree_misfit(obs, 0, jk, x, &model, params.tangent_tol))
+            .sum();
         if best.is_none_or(|(b, _)| misfit < b - 1e-9) {
             best = Some((misfit, c));
         }
     }
     let chosen = best.map_or(0, |b| b.1);
     key_frames[0].chosen = chosen;
-    let (p0, _) = lift_frame(
+    let p0 = lift_frame(
         obs,
         0,
         first[chosen],
@@ -625,7 +702,7 @@ pub fn reconstruct_book(
             chosen: 0,
             residual_m: if residual.is_finite() { residual } else { 0.0 },
         });
-        let (p, _) = lift_frame(
+        let p = lift_frame(
             obs,
             k,
             key,
