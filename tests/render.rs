@@ -834,3 +834,64 @@ fn markers_sit_on_the_joints() {
     }
     assert!(checked >= 20, "{checked} joints checked");
 }
+
+/// `--light headlamp` lights by a lamp at the camera: seen from twice as
+/// far along the same line, the same body point is darker by the inverse
+/// square (from 4 m and 8 m: `0.15 + 0.85` against `0.15 + 0.85 / 4`, a
+/// ratio of 2.76), while the directional light shows it alike.
+#[test]
+fn the_headlamp_falls_off_with_the_square_of_the_distance() {
+    let tmp = scratch();
+    let dir = tmp.path();
+    // Along +Z from a point on the chest of 131_01's first frame.
+    let target = "0.27,1.2,-1.85";
+    let brightness = |light: &str, eye_z: f64| -> f64 {
+        let name = format!("{light}{eye_z}");
+        let cam = camera(
+            dir,
+            &format!("{name}.json"),
+            &[
+                "--size",
+                "160x120",
+                "--fov-deg",
+                "20",
+                "--eye",
+                &format!("0.27,1.2,{eye_z}"),
+                "--look-at",
+                target,
+            ],
+        );
+        let out = dir.join(&name);
+        render(&[
+            "--camera",
+            cam.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--frames",
+            "0:1",
+            "--light",
+            light,
+        ])
+        .success();
+        let img = image::open(out.join("00000.png")).unwrap().to_rgb8();
+        // The mean of a 3×3 window at the image centre, the target.
+        let mut sum = 0.0;
+        for y in 59..62 {
+            for x in 79..82 {
+                sum += img.get_pixel(x, y).0.iter().map(|&c| c as f64).sum::<f64>();
+            }
+        }
+        sum / 27.0
+    };
+    let headlamp = brightness("headlamp", 2.15) / brightness("headlamp", 6.15);
+    let directional = brightness("directional", 2.15) / brightness("directional", 6.15);
+    eprintln!("4 m over 8 m: headlamp {headlamp:.3}, directional {directional:.3}");
+    assert!(
+        (2.4..3.1).contains(&headlamp),
+        "headlamp 4 m / 8 m: {headlamp:.3}"
+    );
+    assert!(
+        (0.9..1.1).contains(&directional),
+        "directional 4 m / 8 m: {directional:.3}"
+    );
+}

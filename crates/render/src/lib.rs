@@ -79,7 +79,10 @@ mod setup;
 pub use body::{BodyPose, Mannequin, Material};
 pub use encode::{encode, Format};
 pub use error::{RenderError, Result};
-pub use look::{add_noise, background, Background, Look, RenderParams, SplitMix64, BLUR_SAMPLES};
+pub use look::{
+    add_noise, background, Background, Light, Look, RenderParams, SplitMix64, BLUR_SAMPLES,
+    HEADLAMP_REFERENCE_M,
+};
 pub use overlay::{
     contact_sheet, draw_track, frame_paths, frame_paths_with, natural_cmp, overlay_frames,
     parents_by_name, read_frame, thumbnail, RESULT_COLOUR, TRUTH_COLOUR,

@@ -34,6 +34,25 @@ pub enum Background {
     Clutter,
 }
 
+/// How the scene is lit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Light {
+    /// A distant light from above, in front and to the left, with ambient
+    /// light (spec 03-04 §8.1): brightness does not change with depth.
+    #[default]
+    Directional,
+    /// A lamp at the camera's optical centre, with little ambient light:
+    /// a surface's brightness falls with the square of its distance, so
+    /// nearer parts are brighter, as the book's brightness cue assumes
+    /// (§2.1.3.2; spec 02 §3.10 cue 3). Full at [`HEADLAMP_REFERENCE_M`].
+    Headlamp,
+}
+
+/// Distance at which a surface facing the [`Light::Headlamp`] is lit as
+/// brightly as the directional light lights it at best, metres `[O]`: the
+/// middle of the capture chapters' 3–6 m.
+pub const HEADLAMP_REFERENCE_M: f32 = 4.0;
+
 /// Everything about a render but the camera and the pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RenderParams {
@@ -41,6 +60,8 @@ pub struct RenderParams {
     pub look: Look,
     /// The background.
     pub background: Background,
+    /// The lighting.
+    pub light: Light,
     /// Standard deviation of additive Gaussian sensor noise, in 8-bit
     /// levels (spec 03-04 §8.1 uses 2); 0 for none.
     pub noise_sigma: f64,
@@ -56,6 +77,7 @@ impl Default for RenderParams {
         RenderParams {
             look: Look::Natural,
             background: Background::Plain,
+            light: Light::Directional,
             noise_sigma: 0.0,
             blur_samples: 1,
             seed: 0,

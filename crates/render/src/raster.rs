@@ -16,7 +16,7 @@
 //! parameter of a hit is its camera depth `Z`.
 
 use crate::body::{all_parts, j, BodyPose, Material, PART_COUNT};
-use crate::look::{self, cell_noise, Look, RenderParams};
+use crate::look::{self, cell_noise, Light, Look, RenderParams, HEADLAMP_REFERENCE_M};
 use crate::{RenderError, Result};
 use glam::{DMat3, DVec3, Mat3, Vec3};
 use image::RgbImage;
@@ -35,6 +35,18 @@ const LIGHT_WORLD: [f64; 3] = [0.35, 0.8, 0.5];
 /// Ambient and directional weights of the Lambert shading (spec 03-04 §8.1).
 const AMBIENT: f32 = 0.6;
 const DIFFUSE: f32 = 0.4;
+/// Ambient share under the headlamp `[O]`: a dim room, so that the lamp's
+/// fall-off with depth shows.
+const HEADLAMP_AMBIENT: f32 = 0.15;
+
+/// The light as shading needs it, in the camera frame.
+#[derive(Debug, Clone, Copy)]
+enum Lighting {
+    /// Unit direction towards the light.
+    Directional(Vec3),
+    /// A point light at the optical centre.
+    Headlamp,
+}
 
 /// A camera made ready to render: its per-pixel rays and its static
 /// background.
@@ -52,7 +64,7 @@ pub struct View {
     rays: Vec<[f32; 2]>,
     cam_from_world: DMat3,
     t: DVec3,
-    light: Vec3,
+    light: Lighting,
     background: RgbImage,
 }
 
@@ -90,7 +102,12 @@ impl View {
         // nalgebra stores column-major, the order from_cols_slice reads.
         let cam_from_world = DMat3::from_cols_slice(r.as_slice());
         let t = DVec3::new(camera.pose.t.x, camera.pose.t.y, camera.pose.t.z);
-        let light = (cam_from_world * DVec3::from_array(LIGHT_WORLD).normalize()).as_vec3();
+        let light = match params.light {
+            Light::Directional => Lighting::Directional(
+                (cam_from_world * DVec3::from_array(LIGHT_WORLD).normalize()).as_vec3(),
+            ),
+            Light::Headlamp => Lighting::Headlamp,
+        };
         Ok(View {
             camera: *camera,
             size,
@@ -503,7 +520,7 @@ fn shade(
     part: &crate::body::PartSpec,
     pid: usize,
     p: Vec3,
-    light: Vec3,
+    light: Lighting,
     look: Look,
 ) -> [f32; 3] {
     if look == Look::Silhouette {
@@ -511,7 +528,18 @@ fn shade(
     }
     let cap = &sc.capsules[pid];
     let n = cap.normal(p);
-    let lambert = AMBIENT + DIFFUSE * n.dot(light).max(0.0);
+    let lambert = match light {
+        Lighting::Directional(l) => AMBIENT + DIFFUSE * n.dot(l).max(0.0),
+        Lighting::Headlamp => {
+            // Lambert towards the eye, over the squared distance.
+            let d = p.length();
+            let facing = (-n.dot(p) / d).max(0.0);
+            HEADLAMP_AMBIENT
+                + (AMBIENT + DIFFUSE - HEADLAMP_AMBIENT)
+                    * facing
+                    * (HEADLAMP_REFERENCE_M / d).powi(2)
+        }
+    };
     let base = match look {
         Look::Natural => {
             let (m, o) = sc.tex[pid];

@@ -60,6 +60,7 @@ fn render(dir: &Path) -> (Vec<PathBuf>, Seed) {
             noise_sigma: 2.0,
             blur_samples: 1,
             seed: 1,
+            ..RenderParams::default()
         },
     };
     let truth = render_sequence(&job, |f| {

@@ -10,8 +10,8 @@ use std::sync::Mutex;
 use vbhas_motion::camera::{Camera, CameraDocument, NamedCamera, RigDocument};
 use vbhas_motion::JointMap;
 use vbhas_render::{
-    contact_sheet, encode, render_sequence, thumbnail, Background, CameraSpec, Format, Job, Look,
-    RenderError, RenderParams, BLUR_SAMPLES,
+    contact_sheet, encode, render_sequence, thumbnail, Background, CameraSpec, Format, Job, Light,
+    Look, RenderError, RenderParams, BLUR_SAMPLES,
 };
 
 /// Renders a motion as frames of a solid mannequin seen through a camera
@@ -58,6 +58,11 @@ pub struct Args {
     /// The static background.
     #[arg(long, value_enum, default_value = "plain")]
     pub background: BackgroundArg,
+    /// The lighting: a distant light, or a lamp at the camera whose light
+    /// falls with the square of the distance (nearer parts brighter, as
+    /// `vbhas recon --solver book --frames` reads them).
+    #[arg(long, value_enum, default_value = "directional")]
+    pub light: LightArg,
     /// Additive Gaussian sensor noise, standard deviation in 8-bit levels.
     #[arg(long, value_name = "SIGMA", default_value_t = 0.0, value_parser = parse_sigma)]
     pub noise: f64,
@@ -115,6 +120,15 @@ pub enum BackgroundArg {
     Noise,
     /// Textured shapes, some in clothing colours.
     Clutter,
+}
+
+/// `--light`.
+#[derive(Clone, Copy, clap::ValueEnum)]
+pub enum LightArg {
+    /// From above, in front and to the left, with ambient light.
+    Directional,
+    /// A point light at the camera, full at 4 m, little ambient light.
+    Headlamp,
 }
 
 /// `--format`.
@@ -245,6 +259,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             BackgroundArg::Plain => Background::Plain,
             BackgroundArg::Noise => Background::Noise,
             BackgroundArg::Clutter => Background::Clutter,
+        },
+        light: match args.light {
+            LightArg::Directional => Light::Directional,
+            LightArg::Headlamp => Light::Headlamp,
         },
         noise_sigma: args.noise,
         blur_samples: if args.blur { BLUR_SAMPLES } else { 1 },
