@@ -194,6 +194,77 @@ fn viterbi(cands: &[Vec<Vec<DVec3>>], unary: &[Vec<f64>], sigma: f64) -> Vec<usi
     path
 }
 
+/// [`viterbi`] on third differences (jerk) instead of second:
+/// `Σ unary + Σ |Δ³x|²/σ²`, on states (candidates at t−2, t−1, t).
+/// Where a bone crosses the plane perpendicular to its ray, a path that
+/// stays on its root has a kink (its depth velocity reverses), which costs
+/// it one frame's `|Δ²|²` but two frames' `|Δ³|²`; between crossings, a
+/// smooth motion's third differences are smaller than its second by about
+/// `ω·dt` (0.2 for a 1 Hz swing at 30 fps), so an interior that happens to
+/// accelerate less on the mirror root (`crates/recon/README.md`) no longer
+/// outweighs the kinks.
+fn viterbi3(cands: &[Vec<Vec<DVec3>>], unary: &[Vec<f64>], sigma: f64) -> Vec<usize> {
+    let n = cands.len();
+    if n < 4 {
+        return viterbi(cands, unary, sigma);
+    }
+    let w = 1.0 / (sigma * sigma);
+    let (m0, m1, m2) = (cands[0].len(), cands[1].len(), cands[2].len());
+    // value[(a, b, c)] for frames (t−2, t−1, t), from t = 2, with back
+    // pointers to the candidate at t−3.
+    let mut value: Vec<f64> = (0..m0 * m1 * m2)
+        .map(|s| unary[0][s / (m1 * m2)] + unary[1][(s / m2) % m1] + unary[2][s % m2])
+        .collect();
+    let mut back: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in 3..n {
+        let (ma, mb, mc, md) = (
+            cands[t - 3].len(),
+            cands[t - 2].len(),
+            cands[t - 1].len(),
+            cands[t].len(),
+        );
+        let mut next = vec![f64::INFINITY; mb * mc * md];
+        let mut ptr = vec![0usize; mb * mc * md];
+        for b in 0..mb {
+            for c in 0..mc {
+                // −x_{t−3} + (3x_{t−2} − 3x_{t−1}) + x_t: the middle once.
+                let mid: Vec<DVec3> = cands[t - 2][b]
+                    .iter()
+                    .zip(&cands[t - 1][c])
+                    .map(|(pb, pc)| 3.0 * (*pb - *pc))
+                    .collect();
+                for d in 0..md {
+                    let s = (b * mc + c) * md + d;
+                    for a in 0..ma {
+                        let mut jerk = 0.0;
+                        for ((pa, m), pd) in cands[t - 3][a].iter().zip(&mid).zip(&cands[t][d]) {
+                            jerk += (*pd + *m - *pa).length_squared();
+                        }
+                        let v = value[(a * mb + b) * mc + c] + w * jerk + unary[t][d];
+                        if v < next[s] {
+                            next[s] = v;
+                            ptr[s] = a;
+                        }
+                    }
+                }
+            }
+        }
+        value = next;
+        back[t] = ptr;
+    }
+    let (mb, mc) = (cands[n - 2].len(), cands[n - 1].len());
+    let best = argmin(&value);
+    let mut path = vec![0usize; n];
+    path[n - 1] = best % mc;
+    path[n - 2] = (best / mc) % mb;
+    path[n - 3] = best / (mb * mc);
+    for t in (3..n).rev() {
+        let (mc, md) = (cands[t - 1].len(), cands[t].len());
+        path[t - 3] = back[t][(path[t - 2] * mc + path[t - 1]) * md + path[t]];
+    }
+    path
+}
+
 fn argmin(v: &[f64]) -> usize {
     v.iter()
         .enumerate()
@@ -271,17 +342,21 @@ pub fn reconstruct_sequence(
     if n == 0 {
         return Err(ReconError::invalid("the track has no frames"));
     }
-    // Root choices are made twice: on the track as given, and smoothed in
-    // time (noise flips choices made on single frames). The one whose
-    // lifted sequence fits the track as given at lower cost is refined.
+    // Root choices are made twice: on the track as given, by the limbs'
+    // third differences (which tell a kink at a crossing from a smooth
+    // pass, [`viterbi3`]), and on the track smoothed in time by second
+    // differences (noise flips choices made on single frames, and
+    // amplified by a third difference it would decide them). The one whose
+    // lifted sequence fits the track as given at lower cost is refined:
+    // on exact 2D the first, with 2 px of noise the second.
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let smoothed = smooth(raw);
     // Steps 1–2 with these parameters' root choices.
     let choose_with = |p: &ReconParams, model: &BodyModel| -> Result<Reconstruction> {
         // The two are independent: one core each.
         let (a, b) = rayon::join(
-            || lift(raw, raw, view, model, p),
-            || lift(&smoothed, raw, view, model, p),
+            || lift(raw, raw, view, model, p, Smoothness::Jerk),
+            || lift(&smoothed, raw, view, model, p, Smoothness::Acceleration),
         );
         let (a, b) = (a?, b?);
         Ok(if b.1 < a.1 { b.0 } else { a.0 })
@@ -382,6 +457,17 @@ fn fit_lengths(
     Ok(fitted)
 }
 
+/// The smoothness by which [`lift_groups`] chooses the roots of the
+/// limbs and head (one limb a group; with the prior's larger groups, and
+/// for the key triangle and the pelvis, always [`Smoothness::Acceleration`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Smoothness {
+    /// Second differences ([`viterbi`]).
+    Acceleration,
+    /// Third differences ([`viterbi3`]).
+    Jerk,
+}
+
 /// The solver's steps 1–2 with root choices made on `obs`; the result and
 /// its cost against `raw`.
 fn lift(
@@ -390,6 +476,7 @@ fn lift(
     view: &View,
     model: &BodyModel,
     params: &ReconParams,
+    smoothness: Smoothness,
 ) -> Result<(Reconstruction, f64)> {
     let n = obs.len();
     let dt = 1.0 / obs.fps;
@@ -469,6 +556,7 @@ fn lift(
         model,
         params,
         sigma_acc,
+        smoothness,
         marginals.as_deref(),
         &mut pts,
         &mut decisions,
@@ -554,11 +642,13 @@ fn key_path_with_pelvis(
 /// from their placed neighbours in `pts`,
 /// every combination of a group's roots a candidate, by Viterbi; decisions
 /// are pushed.
+#[allow(clippy::too_many_arguments)]
 fn lift_groups(
     obs: &Observations,
     model: &BodyModel,
     params: &ReconParams,
     sigma_acc: f64,
+    smoothness: Smoothness,
     marginals: Option<&[Marginal]>,
     pts: &mut [[DVec3; 16]],
     decisions: &mut Vec<Decision>,
@@ -588,7 +678,14 @@ fn lift_groups(
             unary.push(c.unary);
             counts.push(c.roots);
         }
-        let path = viterbi(&cands, &unary, sigma_acc);
+        // The pelvis's eight combinations (cubic in them already) and its
+        // rigid distances: second differences; each limb's four: third.
+        let jerk = smoothness == Smoothness::Jerk && marginals.is_none() && group.len() <= 2;
+        let path = if jerk {
+            viterbi3(&cands, &unary, sigma_acc)
+        } else {
+            viterbi(&cands, &unary, sigma_acc)
+        };
         for k in 0..n {
             for (bit, &(child, _)) in group.iter().enumerate() {
                 pts[k][child] = cands[k][path[k]][bit];

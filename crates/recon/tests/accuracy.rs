@@ -103,7 +103,21 @@ fn exact_2d_sequence_solver_resolves_every_ambiguity() {
 }
 
 #[test]
-#[ignore = "slow in debug, and not reached: 86_01 0:600 6.2 mm from the front, up to 28.0 mm from other views (2026-12-24)"]
+fn exact_2d_third_differences_keep_the_truth_from_behind_the_left() {
+    // 131_01 seen from 225°: the second-difference DP took the right leg's
+    // mirror over frames 0–69 (its interior accelerates less than the
+    // truth's: 20.99 against 22.37 summed over the clip) and the head's
+    // over 43–129, 6.5 mm on these 120 frames; the raw track's lift by
+    // third differences keeps the truth, 1.6 mm (2026-12-24).
+    let sc = scene(&clip("131_01.bvh", 120), 4.0, 225.0, 50.0).expect("scene");
+    let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
+    let s = seq.mpjpe_mm.unwrap();
+    eprintln!("131_01 0:120 from 225°: {s:.1} mm");
+    assert!(s < 2.5, "sequence MPJPE {s:.1} mm");
+}
+
+#[test]
+#[ignore = "slow in debug, and not reached: 8 of 32 above 5 mm, up to 16.5 mm (131_01 from 315°; 2026-12-24)"]
 fn exact_2d_every_view_reaches_the_target() {
     // Issue 7 item 6's 5 mm on whole clips, from eight headings 45° apart.
     let clips = [
