@@ -37,7 +37,7 @@ use crate::key_depths::key_depths;
 use crate::lengths::{BoneLengths, LENGTH_GROUPS};
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
-use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_PREFIXES};
+use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_DIM, PRIOR_PREFIXES};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::solve::{
     key_candidates, link, reprojection_rms_px, Choice, Cue, Decision, KeyFrame, ReconLog,
@@ -661,6 +661,7 @@ fn lift_groups(
     } else {
         &SPLIT_GROUPS
     };
+    let mut lifted = Vec::with_capacity(groups.len());
     for (gi, &group) in groups.iter().enumerate() {
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
@@ -686,11 +687,28 @@ fn lift_groups(
         } else {
             viterbi(&cands, &unary, sigma_acc)
         };
-        for k in 0..n {
+        for (k, p) in pts.iter_mut().enumerate() {
             for (bit, &(child, _)) in group.iter().enumerate() {
-                pts[k][child] = cands[k][path[k]][bit];
+                p[child] = cands[k][path[k]][bit];
+            }
+        }
+        lifted.push(LiftedGroup {
+            group,
+            cands,
+            unary,
+            counts,
+            path,
+            jerk,
+        });
+    }
+    if lifted.iter().any(|g| g.jerk) {
+        flip_runs_by_prior(model, sigma_acc, pts, &mut lifted);
+    }
+    for g in &lifted {
+        for k in 0..n {
+            for (bit, &(child, _)) in g.group.iter().enumerate() {
                 let lost = obs.rays[k][child].is_none();
-                let roots = counts[k][bit];
+                let roots = g.counts[k][bit];
                 if roots != 1 || lost {
                     decisions.push(Decision {
                         frame: obs.first_frame + k,
@@ -698,7 +716,7 @@ fn lift_groups(
                         roots,
                         chosen: match (lost, roots) {
                             (true, _) => Choice::Carried,
-                            (_, 2) if (path[k] >> bit) & 1 == 0 => Choice::Near,
+                            (_, 2) if (g.path[k] >> bit) & 1 == 0 => Choice::Near,
                             (_, 2) => Choice::Far,
                             _ => Choice::Tangent,
                         },
@@ -716,6 +734,189 @@ fn lift_groups(
             }
         }
     }
+}
+
+/// One group as [`lift_groups`] chose it: its candidates per frame (the
+/// members' positions), their unary costs and root counts, the path.
+struct LiftedGroup<'a> {
+    group: &'a [(usize, usize)],
+    cands: Vec<Vec<Vec<DVec3>>>,
+    unary: Vec<Vec<f64>>,
+    counts: Vec<Vec<u8>>,
+    path: Vec<usize>,
+    /// Chosen by third differences (a limb or the head of the raw lift).
+    jerk: bool,
+}
+
+/// Weight of the pose prior's negative log density (the whole body's,
+/// [`crate::prior`]) in [`flip_runs_by_prior`], against the DP's `Σr²`
+/// `[O]`: 0.01. The prior scores a pose well or badly by tens of units a
+/// frame, the mirror runs that third differences miss differ from the
+/// truth by a few units of jerk in all, so a small weight decides them;
+/// at 0.03 a prior that prefers the mirror of some of the truth's runs
+/// takes them (3 of 32 views over 5 mm of exact 2D against 1).
+const RUN_PRIOR_WEIGHT: f64 = 0.01;
+
+/// Where a bone's two roots come closer than this share of its length at
+/// a local least distance, [`flip_runs`] takes it for a crossing, where a
+/// run may end `[O]`: 0.15.
+const RUN_CROSSING: f64 = 0.15;
+
+/// Step 2b `[O]`: third differences leave a limb on its mirror root for a
+/// run where that run's interior is smoother than the truth's by more
+/// than its kinks cost, mostly runs that touch the clip's start or end
+/// (one kink); there the data cannot tell them apart, and how people move
+/// can. Each limb's and the head's runs between crossings are flipped
+/// ([`flip_runs`]) where the whole path's third differences plus the pose
+/// prior (every other group as chosen, flips of the earlier ones
+/// included) drop. The limbs hang from the key triangle and the pelvis
+/// only, so no group's candidates move. (A second pass over the groups
+/// changed the 32 views of `exact_2d_every_view_reaches_the_target` by
+/// 0.5 mm at most.)
+fn flip_runs_by_prior(
+    model: &BodyModel,
+    sigma_acc: f64,
+    pts: &mut [[DVec3; 16]],
+    lifted: &mut [LiftedGroup],
+) {
+    let Ok(prior) = PosePrior::shipped() else {
+        return;
+    };
+    let full = prior.marginal(PRIOR_DIM);
+    for g in lifted.iter_mut().filter(|g| g.jerk) {
+        let cost: Vec<Vec<f64>> = pts
+            .par_iter()
+            .zip(&g.cands)
+            .map(|(p, ck)| {
+                ck.iter()
+                    .map(|c| {
+                        let mut q = *p;
+                        for (&(child, _), x) in g.group.iter().zip(c) {
+                            q[child] = *x;
+                        }
+                        2.0 * RUN_PRIOR_WEIGHT * full.cost(&pose_features(&q))
+                    })
+                    .collect()
+            })
+            .collect();
+        let lens: Vec<f64> = g.group.iter().map(|&(c, k)| link(model, c, k)).collect();
+        if flip_runs(&g.cands, &g.unary, &cost, &lens, sigma_acc, &mut g.path) {
+            for (k, p) in pts.iter_mut().enumerate() {
+                for (bit, &(child, _)) in g.group.iter().enumerate() {
+                    p[child] = g.cands[k][g.path[k]][bit];
+                }
+            }
+        }
+    }
+}
+
+/// [`viterbi3`]'s cost of `path` over frames `lo..hi`, with `prior` added
+/// to the unary: each frame's, and the third differences of the stencils
+/// within.
+fn jerk_cost(
+    cands: &[Vec<Vec<DVec3>>],
+    unary: &[Vec<f64>],
+    prior: &[Vec<f64>],
+    w: f64,
+    path: &[usize],
+    lo: usize,
+    hi: usize,
+) -> f64 {
+    let mut c = 0.0;
+    for k in lo..hi {
+        c += unary[k][path[k]] + prior[k][path[k]];
+        if k >= lo + 3 {
+            let x = |d: usize| &cands[k - d][path[k - d]];
+            for (((a, b), c3), d) in x(0).iter().zip(x(1)).zip(x(2)).zip(x(3)) {
+                c += w * (*a - 3.0 * *b + 3.0 * *c3 - *d).length_squared();
+            }
+        }
+    }
+    c
+}
+
+/// Flips runs of `path` (candidate indices, one bit a member of the
+/// group) between a member's crossings ([`RUN_CROSSING`]), or a crossing
+/// and the clip's start or end: the member's bit, and for the upper
+/// member its lower one's too (the whole limb mirrored); each run's end
+/// at the crossing's frame or the next. The best flip of each run that
+/// lowers [`jerk_cost`] with `prior` is kept; up to three passes.
+/// Whether anything was flipped.
+fn flip_runs(
+    cands: &[Vec<Vec<DVec3>>],
+    unary: &[Vec<f64>],
+    prior: &[Vec<f64>],
+    lens: &[f64],
+    sigma: f64,
+    path: &mut [usize],
+) -> bool {
+    let n = path.len();
+    let w = 1.0 / (sigma * sigma);
+    let mut any = false;
+    for _ in 0..3 {
+        let mut improved = false;
+        for (bit, &len) in lens.iter().enumerate() {
+            if len < ZERO_BONE_M {
+                continue;
+            }
+            let sep: Vec<f64> = (0..n)
+                .map(|k| {
+                    let other = path[k] ^ (1 << bit);
+                    cands[k]
+                        .get(other)
+                        .map_or(f64::INFINITY, |o| cands[k][path[k]][bit].distance(o[bit]))
+                })
+                .collect();
+            let mut bounds = vec![0];
+            bounds.extend((1..n.saturating_sub(1)).filter(|&k| {
+                sep[k] <= sep[k - 1] && sep[k] <= sep[k + 1] && sep[k] < RUN_CROSSING * len
+            }));
+            bounds.push(n);
+            let masks: &[usize] = if bit + 1 < lens.len() {
+                &[1 << bit, (1 << bit) | (1 << (bit + 1))]
+            } else {
+                &[1 << bit]
+            };
+            let mut trial = path.to_vec();
+            for run in bounds.windows(2) {
+                let mut best: Option<(f64, usize, usize, usize)> = None;
+                for (ds, de) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let s = if run[0] == 0 { 0 } else { run[0] + ds };
+                    let e = if run[1] == n { n } else { (run[1] + de).min(n) };
+                    if s >= e {
+                        continue;
+                    }
+                    let (lo, hi) = (s.saturating_sub(3), (e + 3).min(n));
+                    let now = jerk_cost(cands, unary, prior, w, path, lo, hi);
+                    for &mask in masks {
+                        if (s..e).any(|k| path[k] ^ mask >= cands[k].len()) {
+                            continue;
+                        }
+                        trial[lo..hi].copy_from_slice(&path[lo..hi]);
+                        for t in &mut trial[s..e] {
+                            *t ^= mask;
+                        }
+                        let d = jerk_cost(cands, unary, prior, w, &trial, lo, hi) - now;
+                        if d < -1e-9 && best.is_none_or(|b| d < b.0) {
+                            best = Some((d, s, e, mask));
+                        }
+                    }
+                }
+                if let Some((_, s, e, mask)) = best {
+                    for (t, p) in trial[s..e].iter_mut().zip(&mut path[s..e]) {
+                        *p ^= mask;
+                        *t = *p;
+                    }
+                    improved = true;
+                }
+            }
+        }
+        any |= improved;
+        if !improved {
+            break;
+        }
+    }
+    any
 }
 
 /// One frame's candidates for a group: every combination of its joints'

@@ -117,7 +117,31 @@ fn exact_2d_third_differences_keep_the_truth_from_behind_the_left() {
 }
 
 #[test]
-#[ignore = "slow in debug, and not reached: 8 of 32 above 5 mm, up to 16.5 mm (131_01 from 315°; 2026-12-24)"]
+fn exact_2d_the_pose_prior_flips_a_mirror_run_at_the_clips_end() {
+    // 131_01 130:249 seen from 315°: the left leg on its mirror root from
+    // its last crossing to the clip's end, one kink, which third
+    // differences alone pay for (32.0 mm, as with second differences);
+    // the pose prior over the run flips it back, 0.9 mm (2026-12-24).
+    let m = read_bvh(
+        format!(
+            "{}/../../fixtures/cmu-misc/131_01.bvh",
+            env!("CARGO_MANIFEST_DIR")
+        )
+        .as_ref(),
+        BvhReadOptions::default(),
+    )
+    .and_then(|m| m.resample(30.0))
+    .and_then(|m| m.slice(130, 249))
+    .expect("fixture");
+    let sc = scene(&m, 4.0, 315.0, 50.0).expect("scene");
+    let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
+    let s = seq.mpjpe_mm.unwrap();
+    eprintln!("131_01 130:249 from 315°: {s:.1} mm");
+    assert!(s < 2.0, "sequence MPJPE {s:.1} mm");
+}
+
+#[test]
+#[ignore = "slow in debug, and not reached: 1 of 32 above 5 mm, 86_01 0:600 from the front 7.4 mm (2026-12-24)"]
 fn exact_2d_every_view_reaches_the_target() {
     // Issue 7 item 6's 5 mm on whole clips, from eight headings 45° apart.
     let clips = [
