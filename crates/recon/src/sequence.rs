@@ -14,9 +14,14 @@
 //!    path: the two ray–sphere roots of every frame are the candidates, a
 //!    root that breaks an anatomy rule pays a penalty (and every
 //!    combination of a group's roots the prior's marginal), and the same
-//!    second-order Viterbi pass picks the path. With `prior_lift` steps
-//!    1–2 run with the prior and without, and after step 3 the one of
-//!    lower data cost is kept.
+//!    second-order Viterbi pass picks the path; on the raw track (the
+//!    track smoothed in time is lifted too, and the lift of lower data cost
+//!    kept) each limb and the head by third differences instead
+//!    ([`viterbi3`]). With `prior_lift` steps 1–2 run with the prior and
+//!    without, and after step 3 the one of lower data cost is kept.
+//!    2b. **Runs** ([`flip_runs_by_prior`]): on the lift kept, when it is
+//!    the raw track's, each limb's runs between crossings are flipped
+//!    where jerk plus the pose prior drop.
 //! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
 //!    every rigid distance of the vbhas16 body (`sigma_bone_m`),
@@ -348,7 +353,8 @@ pub fn reconstruct_sequence(
     // differences (noise flips choices made on single frames, and
     // amplified by a third difference it would decide them). The one whose
     // lifted sequence fits the track as given at lower cost is refined:
-    // on exact 2D the first, with 2 px of noise the second.
+    // on exact 2D the first, with 2 px of noise the second. The one kept
+    // then has its limbs' runs judged by the pose prior (step 2b).
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let smoothed = smooth(raw);
     // Steps 1–2 with these parameters' root choices.
@@ -359,7 +365,13 @@ pub fn reconstruct_sequence(
             || lift(&smoothed, raw, view, model, p, Smoothness::Acceleration),
         );
         let (a, b) = (a?, b?);
-        Ok(if b.1 < a.1 { b.0 } else { a.0 })
+        let (mut rec, _, mut lifted) = if b.1 < a.1 { b } else { a };
+        // 2b. Only the lift kept has its runs judged by the prior.
+        if lifted.iter().any(|g| g.jerk) {
+            flip_runs_by_prior(model, sigma_acc, &mut rec.camera_points, &mut lifted);
+        }
+        rec.log.decisions = decisions_of(raw, &lifted);
+        Ok(rec)
     };
     let plain = ReconParams {
         prior_weight: 0.0,
@@ -468,8 +480,9 @@ enum Smoothness {
     Jerk,
 }
 
-/// The solver's steps 1–2 with root choices made on `obs`; the result and
-/// its cost against `raw`.
+/// The solver's steps 1–2 with root choices made on `obs`; the result, its
+/// cost against `raw` and the groups as chosen (for step 2b; the result's
+/// decisions are left empty).
 fn lift(
     obs: &Observations,
     raw: &Observations,
@@ -477,7 +490,7 @@ fn lift(
     model: &BodyModel,
     params: &ReconParams,
     smoothness: Smoothness,
-) -> Result<(Reconstruction, f64)> {
+) -> Result<(Reconstruction, f64, Vec<LiftedGroup>)> {
     let n = obs.len();
     let dt = 1.0 / obs.fps;
     let sigma_acc = params.accel_mps2 * dt * dt;
@@ -550,8 +563,7 @@ fn lift(
     }
 
     // 2. The other joints in groups, by Viterbi.
-    let mut decisions = Vec::new();
-    lift_groups(
+    let lifted = lift_groups(
         obs,
         model,
         params,
@@ -559,7 +571,6 @@ fn lift(
         smoothness,
         marginals.as_deref(),
         &mut pts,
-        &mut decisions,
     );
 
     let cost = cost(raw, model, &Weights::new(raw, params, sigma_acc), &pts);
@@ -572,13 +583,14 @@ fn lift(
             log: ReconLog {
                 solver: Solver::Sequence,
                 key_frames,
-                decisions,
+                decisions: Vec::new(),
                 bone_m: model.bone,
                 reprojection_rms_px: rms,
             },
             fitted: None,
         },
         cost,
+        lifted,
     ))
 }
 
@@ -640,9 +652,8 @@ fn key_path_with_pelvis(
 
 /// Step 2: the joints of [`GROUPS`] (with the prior) or [`SPLIT_GROUPS`]
 /// from their placed neighbours in `pts`,
-/// every combination of a group's roots a candidate, by Viterbi; decisions
-/// are pushed.
-#[allow(clippy::too_many_arguments)]
+/// every combination of a group's roots a candidate, by Viterbi; the
+/// groups as chosen.
 fn lift_groups(
     obs: &Observations,
     model: &BodyModel,
@@ -651,12 +662,11 @@ fn lift_groups(
     smoothness: Smoothness,
     marginals: Option<&[Marginal]>,
     pts: &mut [[DVec3; 16]],
-    decisions: &mut Vec<Decision>,
-) {
+) -> Vec<LiftedGroup> {
     let n = pts.len();
     // 2. The other joints in groups (pelvis, head, arms, legs), every
     //    combination of their roots a candidate, by Viterbi.
-    let groups: &[&[(usize, usize)]] = if marginals.is_some() {
+    let groups: &'static [&'static [(usize, usize)]] = if marginals.is_some() {
         &GROUPS
     } else {
         &SPLIT_GROUPS
@@ -701,10 +711,15 @@ fn lift_groups(
             jerk,
         });
     }
-    if lifted.iter().any(|g| g.jerk) {
-        flip_runs_by_prior(model, sigma_acc, pts, &mut lifted);
-    }
-    for g in &lifted {
+    lifted
+}
+
+/// The decisions of the groups as chosen: each two-root, tangent or lost
+/// joint of each frame.
+fn decisions_of(obs: &Observations, lifted: &[LiftedGroup]) -> Vec<Decision> {
+    let mut decisions = Vec::new();
+    for g in lifted {
+        let n = g.path.len();
         for k in 0..n {
             for (bit, &(child, _)) in g.group.iter().enumerate() {
                 let lost = obs.rays[k][child].is_none();
@@ -734,12 +749,13 @@ fn lift_groups(
             }
         }
     }
+    decisions
 }
 
 /// One group as [`lift_groups`] chose it: its candidates per frame (the
 /// members' positions), their unary costs and root counts, the path.
-struct LiftedGroup<'a> {
-    group: &'a [(usize, usize)],
+struct LiftedGroup {
+    group: &'static [(usize, usize)],
     cands: Vec<Vec<Vec<DVec3>>>,
     unary: Vec<Vec<f64>>,
     counts: Vec<Vec<u8>>,
