@@ -14,9 +14,14 @@
 //!    path: the two ray–sphere roots of every frame are the candidates, a
 //!    root that breaks an anatomy rule pays a penalty (and every
 //!    combination of a group's roots the prior's marginal), and the same
-//!    second-order Viterbi pass picks the path. With `prior_lift` steps
-//!    1–2 run with the prior and without, and after step 3 the one of
-//!    lower data cost is kept.
+//!    second-order Viterbi pass picks the path; on the raw track (the
+//!    track smoothed in time is lifted too, and the lift of lower data cost
+//!    kept) each limb and the head by third differences instead
+//!    ([`viterbi3`]). With `prior_lift` steps 1–2 run with the prior and
+//!    without, and after step 3 the one of lower data cost is kept.
+//!    2b. **Runs** ([`flip_runs_by_prior`]): on the lift kept, when it is
+//!    the raw track's, each limb's runs between crossings are flipped
+//!    where jerk plus the pose prior drop.
 //! 3. **Refinement**: Gauss–Newton (with Levenberg damping) on all joint
 //!    positions of all frames at once: reprojection error (σ = `sigma_px`),
 //!    every rigid distance of the vbhas16 body (`sigma_bone_m`),
@@ -37,7 +42,7 @@ use crate::key_depths::key_depths;
 use crate::lengths::{BoneLengths, LENGTH_GROUPS};
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
-use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_PREFIXES};
+use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_DIM, PRIOR_PREFIXES};
 use crate::ray_sphere::{ray_sphere, Roots};
 use crate::solve::{
     key_candidates, link, reprojection_rms_px, Choice, Cue, Decision, KeyFrame, ReconLog,
@@ -194,6 +199,77 @@ fn viterbi(cands: &[Vec<Vec<DVec3>>], unary: &[Vec<f64>], sigma: f64) -> Vec<usi
     path
 }
 
+/// [`viterbi`] on third differences (jerk) instead of second:
+/// `Σ unary + Σ |Δ³x|²/σ²`, on states (candidates at t−2, t−1, t).
+/// Where a bone crosses the plane perpendicular to its ray, a path that
+/// stays on its root has a kink (its depth velocity reverses), which costs
+/// it one frame's `|Δ²|²` but two frames' `|Δ³|²`; between crossings, a
+/// smooth motion's third differences are smaller than its second by about
+/// `ω·dt` (0.2 for a 1 Hz swing at 30 fps), so an interior that happens to
+/// accelerate less on the mirror root (`crates/recon/README.md`) no longer
+/// outweighs the kinks.
+fn viterbi3(cands: &[Vec<Vec<DVec3>>], unary: &[Vec<f64>], sigma: f64) -> Vec<usize> {
+    let n = cands.len();
+    if n < 4 {
+        return viterbi(cands, unary, sigma);
+    }
+    let w = 1.0 / (sigma * sigma);
+    let (m0, m1, m2) = (cands[0].len(), cands[1].len(), cands[2].len());
+    // value[(a, b, c)] for frames (t−2, t−1, t), from t = 2, with back
+    // pointers to the candidate at t−3.
+    let mut value: Vec<f64> = (0..m0 * m1 * m2)
+        .map(|s| unary[0][s / (m1 * m2)] + unary[1][(s / m2) % m1] + unary[2][s % m2])
+        .collect();
+    let mut back: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for t in 3..n {
+        let (ma, mb, mc, md) = (
+            cands[t - 3].len(),
+            cands[t - 2].len(),
+            cands[t - 1].len(),
+            cands[t].len(),
+        );
+        let mut next = vec![f64::INFINITY; mb * mc * md];
+        let mut ptr = vec![0usize; mb * mc * md];
+        for b in 0..mb {
+            for c in 0..mc {
+                // −x_{t−3} + (3x_{t−2} − 3x_{t−1}) + x_t: the middle once.
+                let mid: Vec<DVec3> = cands[t - 2][b]
+                    .iter()
+                    .zip(&cands[t - 1][c])
+                    .map(|(pb, pc)| 3.0 * (*pb - *pc))
+                    .collect();
+                for d in 0..md {
+                    let s = (b * mc + c) * md + d;
+                    for a in 0..ma {
+                        let mut jerk = 0.0;
+                        for ((pa, m), pd) in cands[t - 3][a].iter().zip(&mid).zip(&cands[t][d]) {
+                            jerk += (*pd + *m - *pa).length_squared();
+                        }
+                        let v = value[(a * mb + b) * mc + c] + w * jerk + unary[t][d];
+                        if v < next[s] {
+                            next[s] = v;
+                            ptr[s] = a;
+                        }
+                    }
+                }
+            }
+        }
+        value = next;
+        back[t] = ptr;
+    }
+    let (mb, mc) = (cands[n - 2].len(), cands[n - 1].len());
+    let best = argmin(&value);
+    let mut path = vec![0usize; n];
+    path[n - 1] = best % mc;
+    path[n - 2] = (best / mc) % mb;
+    path[n - 3] = best / (mb * mc);
+    for t in (3..n).rev() {
+        let (mc, md) = (cands[t - 1].len(), cands[t].len());
+        path[t - 3] = back[t][(path[t - 2] * mc + path[t - 1]) * md + path[t]];
+    }
+    path
+}
+
 fn argmin(v: &[f64]) -> usize {
     v.iter()
         .enumerate()
@@ -271,20 +347,31 @@ pub fn reconstruct_sequence(
     if n == 0 {
         return Err(ReconError::invalid("the track has no frames"));
     }
-    // Root choices are made twice: on the track as given, and smoothed in
-    // time (noise flips choices made on single frames). The one whose
-    // lifted sequence fits the track as given at lower cost is refined.
+    // Root choices are made twice: on the track as given, by the limbs'
+    // third differences (which tell a kink at a crossing from a smooth
+    // pass, [`viterbi3`]), and on the track smoothed in time by second
+    // differences (noise flips choices made on single frames, and
+    // amplified by a third difference it would decide them). The one whose
+    // lifted sequence fits the track as given at lower cost is refined:
+    // on exact 2D the first, with 2 px of noise the second. The one kept
+    // then has its limbs' runs judged by the pose prior (step 2b).
     let sigma_acc = params.accel_mps2 / (raw.fps * raw.fps);
     let smoothed = smooth(raw);
     // Steps 1–2 with these parameters' root choices.
     let choose_with = |p: &ReconParams, model: &BodyModel| -> Result<Reconstruction> {
         // The two are independent: one core each.
         let (a, b) = rayon::join(
-            || lift(raw, raw, view, model, p),
-            || lift(&smoothed, raw, view, model, p),
+            || lift(raw, raw, view, model, p, Smoothness::Jerk),
+            || lift(&smoothed, raw, view, model, p, Smoothness::Acceleration),
         );
         let (a, b) = (a?, b?);
-        Ok(if b.1 < a.1 { b.0 } else { a.0 })
+        let (mut rec, _, mut lifted) = if b.1 < a.1 { b } else { a };
+        // 2b. Only the lift kept has its runs judged by the prior.
+        if lifted.iter().any(|g| g.jerk) {
+            flip_runs_by_prior(model, sigma_acc, &mut rec.camera_points, &mut lifted);
+        }
+        rec.log.decisions = decisions_of(raw, &lifted);
+        Ok(rec)
     };
     let plain = ReconParams {
         prior_weight: 0.0,
@@ -382,15 +469,28 @@ fn fit_lengths(
     Ok(fitted)
 }
 
-/// The solver's steps 1–2 with root choices made on `obs`; the result and
-/// its cost against `raw`.
+/// The smoothness by which [`lift_groups`] chooses the roots of the
+/// limbs and head (one limb a group; with the prior's larger groups, and
+/// for the key triangle and the pelvis, always [`Smoothness::Acceleration`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Smoothness {
+    /// Second differences ([`viterbi`]).
+    Acceleration,
+    /// Third differences ([`viterbi3`]).
+    Jerk,
+}
+
+/// The solver's steps 1–2 with root choices made on `obs`; the result, its
+/// cost against `raw` and the groups as chosen (for step 2b; the result's
+/// decisions are left empty).
 fn lift(
     obs: &Observations,
     raw: &Observations,
     view: &View,
     model: &BodyModel,
     params: &ReconParams,
-) -> Result<(Reconstruction, f64)> {
+    smoothness: Smoothness,
+) -> Result<(Reconstruction, f64, Vec<LiftedGroup>)> {
     let n = obs.len();
     let dt = 1.0 / obs.fps;
     let sigma_acc = params.accel_mps2 * dt * dt;
@@ -463,15 +563,14 @@ fn lift(
     }
 
     // 2. The other joints in groups, by Viterbi.
-    let mut decisions = Vec::new();
-    lift_groups(
+    let lifted = lift_groups(
         obs,
         model,
         params,
         sigma_acc,
+        smoothness,
         marginals.as_deref(),
         &mut pts,
-        &mut decisions,
     );
 
     let cost = cost(raw, model, &Weights::new(raw, params, sigma_acc), &pts);
@@ -484,13 +583,14 @@ fn lift(
             log: ReconLog {
                 solver: Solver::Sequence,
                 key_frames,
-                decisions,
+                decisions: Vec::new(),
                 bone_m: model.bone,
                 reprojection_rms_px: rms,
             },
             fitted: None,
         },
         cost,
+        lifted,
     ))
 }
 
@@ -552,25 +652,26 @@ fn key_path_with_pelvis(
 
 /// Step 2: the joints of [`GROUPS`] (with the prior) or [`SPLIT_GROUPS`]
 /// from their placed neighbours in `pts`,
-/// every combination of a group's roots a candidate, by Viterbi; decisions
-/// are pushed.
+/// every combination of a group's roots a candidate, by Viterbi; the
+/// groups as chosen.
 fn lift_groups(
     obs: &Observations,
     model: &BodyModel,
     params: &ReconParams,
     sigma_acc: f64,
+    smoothness: Smoothness,
     marginals: Option<&[Marginal]>,
     pts: &mut [[DVec3; 16]],
-    decisions: &mut Vec<Decision>,
-) {
+) -> Vec<LiftedGroup> {
     let n = pts.len();
     // 2. The other joints in groups (pelvis, head, arms, legs), every
     //    combination of their roots a candidate, by Viterbi.
-    let groups: &[&[(usize, usize)]] = if marginals.is_some() {
+    let groups: &'static [&'static [(usize, usize)]] = if marginals.is_some() {
         &GROUPS
     } else {
         &SPLIT_GROUPS
     };
+    let mut lifted = Vec::with_capacity(groups.len());
     for (gi, &group) in groups.iter().enumerate() {
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
@@ -588,12 +689,41 @@ fn lift_groups(
             unary.push(c.unary);
             counts.push(c.roots);
         }
-        let path = viterbi(&cands, &unary, sigma_acc);
-        for k in 0..n {
+        // The pelvis's eight combinations (cubic in them already) and its
+        // rigid distances: second differences; each limb's four: third.
+        let jerk = smoothness == Smoothness::Jerk && marginals.is_none() && group.len() <= 2;
+        let path = if jerk {
+            viterbi3(&cands, &unary, sigma_acc)
+        } else {
+            viterbi(&cands, &unary, sigma_acc)
+        };
+        for (k, p) in pts.iter_mut().enumerate() {
             for (bit, &(child, _)) in group.iter().enumerate() {
-                pts[k][child] = cands[k][path[k]][bit];
+                p[child] = cands[k][path[k]][bit];
+            }
+        }
+        lifted.push(LiftedGroup {
+            group,
+            cands,
+            unary,
+            counts,
+            path,
+            jerk,
+        });
+    }
+    lifted
+}
+
+/// The decisions of the groups as chosen: each two-root, tangent or lost
+/// joint of each frame.
+fn decisions_of(obs: &Observations, lifted: &[LiftedGroup]) -> Vec<Decision> {
+    let mut decisions = Vec::new();
+    for g in lifted {
+        let n = g.path.len();
+        for k in 0..n {
+            for (bit, &(child, _)) in g.group.iter().enumerate() {
                 let lost = obs.rays[k][child].is_none();
-                let roots = counts[k][bit];
+                let roots = g.counts[k][bit];
                 if roots != 1 || lost {
                     decisions.push(Decision {
                         frame: obs.first_frame + k,
@@ -601,7 +731,7 @@ fn lift_groups(
                         roots,
                         chosen: match (lost, roots) {
                             (true, _) => Choice::Carried,
-                            (_, 2) if (path[k] >> bit) & 1 == 0 => Choice::Near,
+                            (_, 2) if (g.path[k] >> bit) & 1 == 0 => Choice::Near,
                             (_, 2) => Choice::Far,
                             _ => Choice::Tangent,
                         },
@@ -619,6 +749,190 @@ fn lift_groups(
             }
         }
     }
+    decisions
+}
+
+/// One group as [`lift_groups`] chose it: its candidates per frame (the
+/// members' positions), their unary costs and root counts, the path.
+struct LiftedGroup {
+    group: &'static [(usize, usize)],
+    cands: Vec<Vec<Vec<DVec3>>>,
+    unary: Vec<Vec<f64>>,
+    counts: Vec<Vec<u8>>,
+    path: Vec<usize>,
+    /// Chosen by third differences (a limb or the head of the raw lift).
+    jerk: bool,
+}
+
+/// Weight of the pose prior's negative log density (the whole body's,
+/// [`crate::prior`]) in [`flip_runs_by_prior`], against the DP's `Σr²`
+/// `[O]`: 0.01. The prior scores a pose well or badly by tens of units a
+/// frame, the mirror runs that third differences miss differ from the
+/// truth by a few units of jerk in all, so a small weight decides them;
+/// at 0.03 a prior that prefers the mirror of some of the truth's runs
+/// takes them (3 of 32 views over 5 mm of exact 2D against 1).
+const RUN_PRIOR_WEIGHT: f64 = 0.01;
+
+/// Where a bone's two roots come closer than this share of its length at
+/// a local least distance, [`flip_runs`] takes it for a crossing, where a
+/// run may end `[O]`: 0.15.
+const RUN_CROSSING: f64 = 0.15;
+
+/// Step 2b `[O]`: third differences leave a limb on its mirror root for a
+/// run where that run's interior is smoother than the truth's by more
+/// than its kinks cost, mostly runs that touch the clip's start or end
+/// (one kink); there the data cannot tell them apart, and how people move
+/// can. Each limb's and the head's runs between crossings are flipped
+/// ([`flip_runs`]) where the whole path's third differences plus the pose
+/// prior (every other group as chosen, flips of the earlier ones
+/// included) drop. The limbs hang from the key triangle and the pelvis
+/// only, so no group's candidates move. (A second pass over the groups
+/// changed the 32 views of `exact_2d_every_view_reaches_the_target` by
+/// 0.5 mm at most.)
+fn flip_runs_by_prior(
+    model: &BodyModel,
+    sigma_acc: f64,
+    pts: &mut [[DVec3; 16]],
+    lifted: &mut [LiftedGroup],
+) {
+    let Ok(prior) = PosePrior::shipped() else {
+        return;
+    };
+    let full = prior.marginal(PRIOR_DIM);
+    for g in lifted.iter_mut().filter(|g| g.jerk) {
+        let cost: Vec<Vec<f64>> = pts
+            .par_iter()
+            .zip(&g.cands)
+            .map(|(p, ck)| {
+                ck.iter()
+                    .map(|c| {
+                        let mut q = *p;
+                        for (&(child, _), x) in g.group.iter().zip(c) {
+                            q[child] = *x;
+                        }
+                        2.0 * RUN_PRIOR_WEIGHT * full.cost(&pose_features(&q))
+                    })
+                    .collect()
+            })
+            .collect();
+        let lens: Vec<f64> = g.group.iter().map(|&(c, k)| link(model, c, k)).collect();
+        if flip_runs(&g.cands, &g.unary, &cost, &lens, sigma_acc, &mut g.path) {
+            for (k, p) in pts.iter_mut().enumerate() {
+                for (bit, &(child, _)) in g.group.iter().enumerate() {
+                    p[child] = g.cands[k][g.path[k]][bit];
+                }
+            }
+        }
+    }
+}
+
+/// [`viterbi3`]'s cost of `path` over frames `lo..hi`, with `prior` added
+/// to the unary: each frame's, and the third differences of the stencils
+/// within.
+fn jerk_cost(
+    cands: &[Vec<Vec<DVec3>>],
+    unary: &[Vec<f64>],
+    prior: &[Vec<f64>],
+    w: f64,
+    path: &[usize],
+    lo: usize,
+    hi: usize,
+) -> f64 {
+    let mut c = 0.0;
+    for k in lo..hi {
+        c += unary[k][path[k]] + prior[k][path[k]];
+        if k >= lo + 3 {
+            let x = |d: usize| &cands[k - d][path[k - d]];
+            for (((a, b), c3), d) in x(0).iter().zip(x(1)).zip(x(2)).zip(x(3)) {
+                c += w * (*a - 3.0 * *b + 3.0 * *c3 - *d).length_squared();
+            }
+        }
+    }
+    c
+}
+
+/// Flips runs of `path` (candidate indices, one bit a member of the
+/// group) between a member's crossings ([`RUN_CROSSING`]), or a crossing
+/// and the clip's start or end: the member's bit, and for the upper
+/// member its lower one's too (the whole limb mirrored); each run's end
+/// at the crossing's frame or the next. The best flip of each run that
+/// lowers [`jerk_cost`] with `prior` is kept; up to three passes.
+/// Whether anything was flipped.
+fn flip_runs(
+    cands: &[Vec<Vec<DVec3>>],
+    unary: &[Vec<f64>],
+    prior: &[Vec<f64>],
+    lens: &[f64],
+    sigma: f64,
+    path: &mut [usize],
+) -> bool {
+    let n = path.len();
+    let w = 1.0 / (sigma * sigma);
+    let mut any = false;
+    for _ in 0..3 {
+        let mut improved = false;
+        for (bit, &len) in lens.iter().enumerate() {
+            if len < ZERO_BONE_M {
+                continue;
+            }
+            let sep: Vec<f64> = (0..n)
+                .map(|k| {
+                    let other = path[k] ^ (1 << bit);
+                    cands[k]
+                        .get(other)
+                        .map_or(f64::INFINITY, |o| cands[k][path[k]][bit].distance(o[bit]))
+                })
+                .collect();
+            let mut bounds = vec![0];
+            bounds.extend((1..n.saturating_sub(1)).filter(|&k| {
+                sep[k] <= sep[k - 1] && sep[k] <= sep[k + 1] && sep[k] < RUN_CROSSING * len
+            }));
+            bounds.push(n);
+            let masks: &[usize] = if bit + 1 < lens.len() {
+                &[1 << bit, (1 << bit) | (1 << (bit + 1))]
+            } else {
+                &[1 << bit]
+            };
+            let mut trial = path.to_vec();
+            for run in bounds.windows(2) {
+                let mut best: Option<(f64, usize, usize, usize)> = None;
+                for (ds, de) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    let s = if run[0] == 0 { 0 } else { run[0] + ds };
+                    let e = if run[1] == n { n } else { (run[1] + de).min(n) };
+                    if s >= e {
+                        continue;
+                    }
+                    let (lo, hi) = (s.saturating_sub(3), (e + 3).min(n));
+                    let now = jerk_cost(cands, unary, prior, w, path, lo, hi);
+                    for &mask in masks {
+                        if (s..e).any(|k| path[k] ^ mask >= cands[k].len()) {
+                            continue;
+                        }
+                        trial[lo..hi].copy_from_slice(&path[lo..hi]);
+                        for t in &mut trial[s..e] {
+                            *t ^= mask;
+                        }
+                        let d = jerk_cost(cands, unary, prior, w, &trial, lo, hi) - now;
+                        if d < -1e-9 && best.is_none_or(|b| d < b.0) {
+                            best = Some((d, s, e, mask));
+                        }
+                    }
+                }
+                if let Some((_, s, e, mask)) = best {
+                    for (t, p) in trial[s..e].iter_mut().zip(&mut path[s..e]) {
+                        *p ^= mask;
+                        *t = *p;
+                    }
+                    improved = true;
+                }
+            }
+        }
+        any |= improved;
+        if !improved {
+            break;
+        }
+    }
+    any
 }
 
 /// One frame's candidates for a group: every combination of its joints'

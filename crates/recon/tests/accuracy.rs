@@ -106,7 +106,45 @@ fn exact_2d_sequence_solver_resolves_every_ambiguity() {
 }
 
 #[test]
-#[ignore = "slow in debug, and not reached: 86_01 0:600 6.2 mm from the front, up to 28.0 mm from other views (2026-12-24)"]
+fn exact_2d_third_differences_keep_the_truth_from_behind_the_left() {
+    // 131_01 seen from 225°: the second-difference DP took the right leg's
+    // mirror over frames 0–69 (its interior accelerates less than the
+    // truth's: 20.99 against 22.37 summed over the clip) and the head's
+    // over 43–129, 6.5 mm on these 120 frames; the raw track's lift by
+    // third differences keeps the truth, 1.6 mm (2026-12-24).
+    let sc = scene(&clip("131_01.bvh", 120), 4.0, 225.0, 50.0).expect("scene");
+    let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
+    let s = seq.mpjpe_mm.unwrap();
+    eprintln!("131_01 0:120 from 225°: {s:.1} mm");
+    assert!(s < 2.5, "sequence MPJPE {s:.1} mm");
+}
+
+#[test]
+fn exact_2d_the_pose_prior_flips_a_mirror_run_at_the_clips_end() {
+    // 131_01 130:249 seen from 315°: the left leg on its mirror root from
+    // its last crossing to the clip's end, one kink, which third
+    // differences alone pay for (32.0 mm, as with second differences);
+    // the pose prior over the run flips it back, 0.9 mm (2026-12-24).
+    let m = read_bvh(
+        format!(
+            "{}/../../fixtures/cmu-misc/131_01.bvh",
+            env!("CARGO_MANIFEST_DIR")
+        )
+        .as_ref(),
+        BvhReadOptions::default(),
+    )
+    .and_then(|m| m.resample(30.0))
+    .and_then(|m| m.slice(130, 249))
+    .expect("fixture");
+    let sc = scene(&m, 4.0, 315.0, 50.0).expect("scene");
+    let (seq, _) = run(&sc, &sc.track, Solver::Sequence);
+    let s = seq.mpjpe_mm.unwrap();
+    eprintln!("131_01 130:249 from 315°: {s:.1} mm");
+    assert!(s < 2.0, "sequence MPJPE {s:.1} mm");
+}
+
+#[test]
+#[ignore = "slow in debug, and not reached: 1 of 32 above 5 mm, 86_01 0:600 from the front 7.4 mm (2026-12-24)"]
 fn exact_2d_every_view_reaches_the_target() {
     // Issue 7 item 6's 5 mm on whole clips, from eight headings 45° apart.
     let clips = [
