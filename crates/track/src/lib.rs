@@ -76,6 +76,7 @@
 
 mod background;
 mod error;
+mod flow;
 mod frames;
 mod kalman;
 mod morph_block;
@@ -86,6 +87,7 @@ mod tracker;
 
 pub use background::{background_sample, Background};
 pub use error::{Result, TrackError};
+pub use flow::{flow_checked, lk, FlowParams, Pyramid};
 pub use frames::{
     check_frame_sizes, for_each_frame, frame_paths, frame_size, read_frame, Frame, FRAME_EXTENSIONS,
 };

@@ -7,6 +7,7 @@
 //! ([`crate::reliability`]).
 
 use crate::background::{background_sample, Background};
+use crate::flow::{flow_checked, FlowParams, Pyramid};
 use crate::frames::Frame;
 use crate::kalman::{HeadKalman, KalmanParams};
 use crate::morph_block::{
@@ -265,6 +266,36 @@ pub struct TrackParams {
     /// Frames sampled, spread over the clip, for the background's median
     /// \[O\] (at least 3).
     pub background_frames: usize,
+    /// The motion cue's prediction \[O\] (`flow.rs`): points along each
+    /// trunk and limb bone (`flow_fractions` of its length from the
+    /// anchor) are followed from the last frame by pyramidal Lucas–Kanade
+    /// flow, and the circular mean of their angles round the tracked
+    /// anchor replaces the mean-of-two angle prediction, the centre of the
+    /// block's search and its angle prior; the block match still decides
+    /// within the search. A bone none of whose points pass the flow's
+    /// checks keeps today's prediction.
+    pub flow_predict: bool,
+    /// Weight of the motion cue's cost term \[O\]: a candidate costs
+    /// `flow_weight · min(1, (e / (flow_tol · m))²)` more, `e` the mean
+    /// distance of its points at `flow_fractions` from where the flow put
+    /// them, `m` its length (0: none). Bounded by the weight, so a much
+    /// better match still wins.
+    pub flow_weight: f64,
+    /// The distance, in block lengths, at which the cost term saturates.
+    pub flow_tol: f64,
+    /// Where along a bone its points are, fractions of its length.
+    pub flow_fractions: Vec<f64>,
+    /// A point whose flow back from the new frame lands further than this
+    /// from where it started is not used (occlusion, a limb crossing
+    /// another), px.
+    pub flow_fb_px: f64,
+    /// A point whose window's mean absolute luma residual after the flow
+    /// is over this is not used (the patch was not found).
+    pub flow_max_residual: f64,
+    /// Lucas–Kanade window half-size, px, at each pyramid level.
+    pub flow_radius: usize,
+    /// Pyramid levels of the flow (1: full resolution only).
+    pub flow_levels: usize,
 }
 
 impl Default for TrackParams {
@@ -307,11 +338,34 @@ impl Default for TrackParams {
             twin_merge: 1.0,
             background_weight: 0.03,
             background_frames: 30,
+            flow_predict: false,
+            flow_weight: 0.0,
+            flow_tol: 0.25,
+            flow_fractions: vec![0.5, 0.9],
+            flow_fb_px: 1.0,
+            flow_max_residual: 0.06,
+            flow_radius: 7,
+            flow_levels: 3,
         }
     }
 }
 
 impl TrackParams {
+    /// Whether the motion cue is on (its prediction or its cost term).
+    fn flows(&self) -> bool {
+        self.flow_predict || self.flow_weight > 0.0
+    }
+
+    /// The flow's settings of one point.
+    fn flow_params(&self) -> FlowParams {
+        FlowParams {
+            radius: self.flow_radius,
+            fb_max_px: self.flow_fb_px,
+            max_residual: self.flow_max_residual,
+            ..FlowParams::default()
+        }
+    }
+
     /// Checks that every parameter is usable (finite, positive where it
     /// must be).
     ///
@@ -351,6 +405,9 @@ impl TrackParams {
             ("length_prior", self.length_prior),
             ("twin_merge", self.twin_merge),
             ("background_weight", self.background_weight),
+            ("flow_weight", self.flow_weight),
+            ("flow_fb_px", self.flow_fb_px),
+            ("flow_max_residual", self.flow_max_residual),
             ("head_radius_px[0]", self.head_radius_px[0]),
             ("similarity.w1", self.similarity.w1),
             ("similarity.w2", self.similarity.w2),
@@ -368,6 +425,21 @@ impl TrackParams {
         {
             return Err(TrackError::invalid(
                 "parameters lambda, min_valid_fraction and seed_pull must lie in [0, 1]",
+            ));
+        }
+        if self.flows()
+            && (!(self.flow_tol.is_finite() && self.flow_tol > 0.0)
+                || self.flow_levels == 0
+                || self.flow_fractions.is_empty()
+                || self.flow_fractions.len() > MAX_FLOW_POINTS
+                || self
+                    .flow_fractions
+                    .iter()
+                    .any(|f| !(f.is_finite() && *f > 0.0 && *f <= 1.5)))
+        {
+            return Err(TrackError::invalid(
+                "parameters flow_tol must be positive, flow_levels at least 1 and \
+                 flow_fractions 1 to 4 values, each in (0, 1.5]",
             ));
         }
         if self.background_weight > 0.0 && self.background_frames < 3 {
@@ -775,6 +847,8 @@ struct State {
     head_lost: bool,
     /// Per bone: whether the background cue applies ([`State::new`]).
     background: [bool; 15],
+    /// The last frame's pyramid, for the motion cue (`None`: off).
+    prev: Option<Pyramid>,
 }
 
 /// Everything one frame's search needs but the state.
@@ -782,6 +856,8 @@ struct Ctx<'a> {
     params: &'a TrackParams,
     frame: &'a Frame,
     background: Option<&'a Background>,
+    /// The last frame's and this frame's pyramids, with the motion cue.
+    flow: Option<(&'a Pyramid, &'a Pyramid)>,
 }
 
 /// A candidate (angle, length) of an anchored block.
@@ -793,6 +869,25 @@ struct Cand {
 }
 
 impl Ctx<'_> {
+    /// Where the points of the last frame's `block` at `flow_fractions`
+    /// went in this frame, those that pass the flow's checks (none without
+    /// the motion cue).
+    fn flowed(&self, block: &Block) -> Vec<(f64, DVec2)> {
+        let Some((prev, next)) = self.flow else {
+            return Vec::new();
+        };
+        let fp = self.params.flow_params();
+        let e = block.axis();
+        self.params
+            .flow_fractions
+            .iter()
+            .filter_map(|&f| {
+                let p = block.anchor + f * block.m * e;
+                flow_checked(prev, next, p, &fp).map(|q| (f, q))
+            })
+            .collect()
+    }
+
     /// Scores every candidate against `model` (in parallel, in order),
     /// abandoning those whose cost must exceed `best` ([`compare_within`];
     /// `None`), and lowering `best` to each valid cost found; each score
@@ -978,6 +1073,14 @@ struct Penalty {
     /// Weight of the block's background fraction (0: none;
     /// `TrackParams::background_weight`).
     background: f64,
+    /// Weight of the motion cue's term (0: none; `TrackParams::flow_weight`).
+    flow: f64,
+    /// Its saturation distance, block lengths.
+    flow_tol: f64,
+    /// The flowed points (fraction along the bone, position): the first
+    /// `flow_n`.
+    flow_pts: [(f64, DVec2); MAX_FLOW_POINTS],
+    flow_n: usize,
 }
 
 impl Penalty {
@@ -987,8 +1090,42 @@ impl Penalty {
         if self.length_prior > 0.0 {
             k += self.length_prior * (c.m / self.m_seed).ln().powi(2);
         }
+        if self.flow > 0.0 && self.flow_n > 0 {
+            let e = DVec2::new(c.theta.cos(), c.theta.sin());
+            let pts = &self.flow_pts[..self.flow_n];
+            let mean = pts
+                .iter()
+                .map(|&(f, q)| (c.anchor + f * c.m * e).distance(q))
+                .sum::<f64>()
+                / pts.len() as f64;
+            k += self.flow * (mean / (self.flow_tol * c.m)).powi(2).min(1.0);
+        }
         k
     }
+
+    /// The motion cue's term from the points that passed the flow's
+    /// checks (none: no term, as without the cue).
+    fn set_flow(&mut self, params: &TrackParams, flowed: &[(f64, DVec2)]) {
+        self.flow = params.flow_weight;
+        self.flow_tol = params.flow_tol;
+        self.flow_n = flowed.len().min(MAX_FLOW_POINTS);
+        self.flow_pts[..self.flow_n].copy_from_slice(&flowed[..self.flow_n]);
+    }
+}
+
+/// Most points per bone of the motion cue (`TrackParams::flow_fractions`).
+const MAX_FLOW_POINTS: usize = 4;
+
+/// The circular mean of the angles of the flowed points round `anchor`
+/// (`None` without a point clear of it).
+fn flow_angle(anchor: DVec2, flowed: &[(f64, DVec2)]) -> Option<f64> {
+    let sum: DVec2 = flowed
+        .iter()
+        .map(|&(_, q)| q - anchor)
+        .filter(|d| d.length() >= 1.0)
+        .map(|d| d.normalize())
+        .sum();
+    (sum.length() > 1e-9).then(|| sum.y.atan2(sum.x))
 }
 
 /// A bone whose seed block reads as background over more than this
@@ -1186,6 +1323,9 @@ impl State {
             kalman: HeadKalman::new(p[HEAD], &params.kalman),
             head_lost: false,
             background: std::array::from_fn(|b| cue[b]),
+            prev: params
+                .flows()
+                .then(|| Pyramid::new(frame, params.flow_levels)),
         };
         (state, without)
     }
@@ -1290,10 +1430,15 @@ impl State {
         fixes: &HashMap<usize, DVec2>,
         params: &TrackParams,
     ) -> (Vec<Option<DVec2>>, Vec<BlockRecord>) {
+        let prev = self.prev.take();
+        let pyramid = prev
+            .as_ref()
+            .map(|_| Pyramid::new(frame, params.flow_levels));
         let ctx = Ctx {
             params,
             frame,
             background,
+            flow: prev.as_ref().zip(pyramid.as_ref()),
         };
         let mut joints: Vec<Option<DVec2>> = vec![None; 16];
         let mut records = Vec::with_capacity(BONES.len());
@@ -1336,6 +1481,7 @@ impl State {
             }
             b += if twin.is_some() { 2 } else { 1 };
         }
+        self.prev = pyramid.or(prev);
         (joints, records)
     }
 
@@ -1355,7 +1501,13 @@ impl State {
             return Found::Lost;
         };
         let st = &self.bones[b];
-        let theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
+        let mut theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
+        let flowed = ctx.flowed(&st.block);
+        if params.flow_predict {
+            if let Some(t) = flow_angle(anchor, &flowed) {
+                theta_hat = t;
+            }
+        }
         let predicted = Block {
             anchor,
             m: st.block.m,
@@ -1409,6 +1561,7 @@ impl State {
         if self.background[b] {
             grid.penalty.background = params.background_weight;
         }
+        grid.penalty.set_flow(params, &flowed);
         let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
         // A bad match may be a limb that moved past the predicted
         // range ("sudden large limb deformation", §2.1.5): look again
@@ -2046,6 +2199,55 @@ mod tests {
         }))
     }
 
+    /// The motion cue's term: nothing for a candidate through its flowed
+    /// points, growing with the square of their mean distance, saturating
+    /// at the weight; no term without flowed points. Its angle is the
+    /// circular mean round the anchor. Bad settings are refused only with
+    /// the cue on.
+    #[test]
+    fn the_motion_cue_is_bounded() {
+        let params = TrackParams {
+            flow_weight: 0.02,
+            flow_tol: 0.25,
+            ..Default::default()
+        };
+        let anchor = DVec2::new(100.0, 100.0);
+        let theta = 30f64.to_radians();
+        let e = DVec2::from_angle(theta);
+        let flowed = [(0.5, anchor + 20.0 * e), (0.9, anchor + 36.0 * e)];
+        let mut pen = Penalty::default();
+        pen.set_flow(&params, &flowed);
+        let at = |theta: f64| Cand {
+            anchor,
+            theta,
+            m: 40.0,
+        };
+        assert!(pen.extra(&at(theta)) < 1e-12);
+        // 5° off: the points are 40·sin 5°·(0.5, 0.9) px away, a mean of
+        // 2.44 px, 0.244 of the saturation's 10 px.
+        let off = pen.extra(&at(theta + 5f64.to_radians()));
+        let want = 0.02 * (40.0 * 0.7 * 2.0 * (2.5f64.to_radians()).sin() / 10.0).powi(2);
+        assert!((off - want).abs() < 1e-9, "{off} {want}");
+        assert_eq!(pen.extra(&at(theta + 1.0)), 0.02);
+        pen.set_flow(&params, &[]);
+        assert_eq!(pen.extra(&at(theta + 1.0)), 0.0);
+        let t = flow_angle(anchor, &flowed).unwrap();
+        assert!((t - theta).abs() < 1e-12);
+        assert!(flow_angle(anchor, &[(0.5, anchor)]).is_none());
+        for bad in [vec![], vec![0.5; 5], vec![0.0], vec![f64::NAN]] {
+            let p = TrackParams {
+                flow_fractions: bad.clone(),
+                ..params.clone()
+            };
+            assert!(p.validate().is_err(), "{bad:?}");
+            let off = TrackParams {
+                flow_weight: 0.0,
+                ..p
+            };
+            assert!(off.validate().is_ok());
+        }
+    }
+
     /// On a panning camera the background cue is left off, with a
     /// warning, and the track is the one without it. On a static camera
     /// it is on: for every block of a figure that covers its blocks, and
@@ -2110,6 +2312,7 @@ mod tests {
             params: &params,
             frame: &frames[0],
             background: Some(&bg),
+            flow: None,
         };
         let pen = Penalty {
             background: 0.03,
