@@ -279,7 +279,9 @@ pub struct TrackParams {
     /// `flow_weight · min(1, (e / (flow_tol · m))²)` more, `e` the mean
     /// distance of its points at `flow_fractions` from where the flow put
     /// them, `m` its length (0: none). Bounded by the weight, so a much
-    /// better match still wins.
+    /// better match still wins. Off by default: 0.02 on the limbs gave a
+    /// lower mean error on every clip of `tools/track_report.sh` but a
+    /// lower PCK@10 on 131_01 (README).
     pub flow_weight: f64,
     /// The distance, in block lengths, at which the cost term saturates.
     pub flow_tol: f64,
@@ -292,6 +294,9 @@ pub struct TrackParams {
     /// A point whose window's mean absolute luma residual after the flow
     /// is over this is not used (the patch was not found).
     pub flow_max_residual: f64,
+    /// Whether the motion cue is the limbs' only (upper arms, forearms,
+    /// thighs, shanks), not the trunk's blocks.
+    pub flow_limbs_only: bool,
     /// Lucas–Kanade window half-size, px, at each pyramid level.
     pub flow_radius: usize,
     /// Pyramid levels of the flow (1: full resolution only).
@@ -344,7 +349,8 @@ impl Default for TrackParams {
             flow_fractions: vec![0.5, 0.9],
             flow_fb_px: 1.0,
             flow_max_residual: 0.06,
-            flow_radius: 7,
+            flow_limbs_only: true,
+            flow_radius: 4,
             flow_levels: 3,
         }
     }
@@ -1502,7 +1508,13 @@ impl State {
         };
         let st = &self.bones[b];
         let mut theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
-        let flowed = ctx.flowed(&st.block);
+        // Limbs only by default: on the trunk's blocks the cue lowered
+        // PCK@10 on 131_03 (README, Tried).
+        let flowed = if bone.kind == BoneKind::Limb || !params.flow_limbs_only {
+            ctx.flowed(&st.block)
+        } else {
+            Vec::new()
+        };
         if params.flow_predict {
             if let Some(t) = flow_angle(anchor, &flowed) {
                 theta_hat = t;
