@@ -279,9 +279,10 @@ pub struct TrackParams {
     /// `flow_weight · min(1, (e / (flow_tol · m))²)` more, `e` the mean
     /// distance of its points at `flow_fractions` from where the flow put
     /// them, `m` its length (0: none). Bounded by the weight, so a much
-    /// better match still wins. Off by default: 0.02 on the limbs gave a
-    /// lower mean error on every clip of `tools/track_report.sh` but a
-    /// lower PCK@10 on 131_01 (README).
+    /// better match still wins. Off by default: 0.03 (on the limbs)
+    /// raised PCK@10 and lowered the mean error on every clip of
+    /// `tools/track_report.sh`, but the 75 frames of `tests/track.rs`
+    /// drifted to a mean of 6.1 px (4.6 without; README).
     pub flow_weight: f64,
     /// The distance, in block lengths, at which the cost term saturates.
     pub flow_tol: f64,
