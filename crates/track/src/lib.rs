@@ -40,6 +40,9 @@
 //!   `track2d` document, every block, the runs left for the user).
 //! - [`track_frames`]: the same on frames in memory ([`Frame`]).
 //! - [`doubtful_frames`]: the frames to look at, most doubtful first.
+//! - [`flow_checked`] / [`lk`] on [`Pyramid`]s: sparse pyramidal
+//!   Lucas–Kanade flow with a forward–backward check, the opt-in motion
+//!   cue of limb blocks (`TrackParams::flow_weight`).
 //! - [`Background`]: the static camera's background model and its
 //!   foreground evidence, from frames [`background_sample`] spreads over a
 //!   clip.
