@@ -267,13 +267,14 @@ pub struct TrackParams {
     /// \[O\] (at least 3).
     pub background_frames: usize,
     /// The motion cue's prediction \[O\] (`flow.rs`): points along each
-    /// trunk and limb bone (`flow_fractions` of its length from the
-    /// anchor) are followed from the last frame by pyramidal Lucas–Kanade
+    /// limb bone (and trunk bone, without `flow_limbs_only`; at
+    /// `flow_fractions` of its length from the anchor) are followed from the last frame by pyramidal Lucas–Kanade
     /// flow, and the circular mean of their angles round the tracked
     /// anchor replaces the mean-of-two angle prediction, the centre of the
     /// block's search and its angle prior; the block match still decides
     /// within the search. A bone none of whose points pass the flow's
-    /// checks keeps today's prediction.
+    /// checks keeps today's prediction. Off: it lowered PCK@10 on the
+    /// report's 131 clips by about 0.1 (README, Tried).
     pub flow_predict: bool,
     /// Weight of the motion cue's cost term \[O\]: a candidate costs
     /// `flow_weight · min(1, (e / (flow_tol · m))²)` more, `e` the mean
@@ -2236,8 +2237,8 @@ mod tests {
             m: 40.0,
         };
         assert!(pen.extra(&at(theta)) < 1e-12);
-        // 5° off: the points are 40·sin 5°·(0.5, 0.9) px away, a mean of
-        // 2.44 px, 0.244 of the saturation's 10 px.
+        // 5° off: the points are chords of 2·sin 2.5° times 20 and 36 px
+        // away, a mean of 2.44 px, 0.244 of the saturation's 10 px.
         let off = pen.extra(&at(theta + 5f64.to_radians()));
         let want = 0.02 * (40.0 * 0.7 * 2.0 * (2.5f64.to_radians()).sin() / 10.0).powi(2);
         assert!((off - want).abs() < 1e-9, "{off} {want}");
