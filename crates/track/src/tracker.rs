@@ -280,10 +280,10 @@ pub struct TrackParams {
     /// `flow_weight · min(1, (e / (flow_tol · m))²)` more, `e` the mean
     /// distance of its points at `flow_fractions` from where the flow put
     /// them, `m` its length (0: none). Bounded by the weight, so a much
-    /// better match still wins. Off by default: 0.03 (on the limbs)
-    /// raised PCK@10 and lowered the mean error on every clip of
-    /// `tools/track_report.sh`, but the 75 frames of `tests/track.rs`
-    /// drifted to a mean of 6.1 px (4.6 without; README).
+    /// better match still wins. 0.03 (on the limbs, `flow_fb_px` 0.5)
+    /// raised PCK@10 on every clip of `tools/track_report.sh`; with
+    /// `flow_fb_px` 1 the 75 frames of `tests/track.rs` drifted to a mean
+    /// of 6.1 px (4.5 without; README).
     pub flow_weight: f64,
     /// The distance, in block lengths, at which the cost term saturates.
     pub flow_tol: f64,
@@ -346,10 +346,10 @@ impl Default for TrackParams {
             background_weight: 0.03,
             background_frames: 30,
             flow_predict: false,
-            flow_weight: 0.0,
+            flow_weight: 0.03,
             flow_tol: 0.25,
             flow_fractions: vec![0.5, 0.9],
-            flow_fb_px: 1.0,
+            flow_fb_px: 0.5,
             flow_max_residual: 0.06,
             flow_limbs_only: true,
             flow_radius: 4,
