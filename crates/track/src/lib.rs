@@ -41,7 +41,7 @@
 //! - [`track_frames`]: the same on frames in memory ([`Frame`]).
 //! - [`doubtful_frames`]: the frames to look at, most doubtful first.
 //! - [`flow_checked`] / [`lk`] on [`Pyramid`]s: sparse pyramidal
-//!   Lucas–Kanade flow with a forward–backward check, the opt-in motion
+//!   Lucas–Kanade flow with a forward–backward check, the motion
 //!   cue of limb blocks (`TrackParams::flow_weight`).
 //! - [`Background`]: the static camera's background model and its
 //!   foreground evidence, from frames [`background_sample`] spreads over a
