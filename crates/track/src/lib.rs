@@ -40,6 +40,9 @@
 //!   `track2d` document, every block, the runs left for the user).
 //! - [`track_frames`]: the same on frames in memory ([`Frame`]).
 //! - [`doubtful_frames`]: the frames to look at, most doubtful first.
+//! - [`flow_checked`] / [`lk`] on [`Pyramid`]s: sparse pyramidal
+//!   Lucas–Kanade flow with a forward–backward check, the motion
+//!   cue of limb blocks (`TrackParams::flow_weight`).
 //! - [`Background`]: the static camera's background model and its
 //!   foreground evidence, from frames [`background_sample`] spreads over a
 //!   clip.
@@ -76,6 +79,7 @@
 
 mod background;
 mod error;
+mod flow;
 mod frames;
 mod kalman;
 mod morph_block;
@@ -86,6 +90,7 @@ mod tracker;
 
 pub use background::{background_sample, Background};
 pub use error::{Result, TrackError};
+pub use flow::{flow_checked, lk, FlowParams, Pyramid};
 pub use frames::{
     check_frame_sizes, for_each_frame, frame_paths, frame_size, read_frame, Frame, FRAME_EXTENSIONS,
 };
