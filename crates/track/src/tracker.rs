@@ -273,7 +273,7 @@ pub struct TrackParams {
     /// anchor replaces the mean-of-two angle prediction, the centre of the
     /// block's search and its angle prior; the block match still decides
     /// within the search. A bone none of whose points pass the flow's
-    /// checks keeps today's prediction. Off: it lowered PCK@10 on the
+    /// checks keeps the mean-of-two prediction. Off: it lowered PCK@10 on the
     /// report's 131 clips by about 0.1 (README, Tried).
     pub flow_predict: bool,
     /// Weight of the motion cue's cost term \[O\]: a candidate costs
