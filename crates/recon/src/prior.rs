@@ -478,13 +478,7 @@ mod tests {
         // under 10 cm (a limb near its crossing) are left out.
         use crate::model::j;
         use crate::sequence::depth_mirror;
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../fixtures/cmu-misc/131_03.bvh"
-        );
-        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
-            .and_then(|m| m.resample(30.0))
-            .expect("fixture");
+        let motion = crate::synth::cmu_clip("131_03.bvh", usize::MAX);
         let sc = crate::synth::scene(&motion, 4.0, 0.0, 50.0).expect("scene");
         let (r, t) = sc.view.cam_from_world();
         let m = PosePrior::shipped().expect("prior").marginal(PRIOR_DIM);

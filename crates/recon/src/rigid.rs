@@ -476,14 +476,7 @@ mod tests {
     /// 30 frames of CMU 131_01 (30 fps) seen from 4 m: its scene and the
     /// observations of `truth` (world positions) through its camera.
     fn clip_scene() -> crate::synth::Scene {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../fixtures/cmu-misc/131_01.bvh"
-        );
-        let m = vbhas_motion::read_bvh(path.as_ref(), Default::default())
-            .and_then(|m| m.resample(30.0))
-            .and_then(|m| m.slice(0, 30))
-            .unwrap();
+        let m = crate::synth::cmu_clip("131_01.bvh", 30);
         crate::synth::scene(&m, 4.0, 0.0, 50.0).unwrap()
     }
 

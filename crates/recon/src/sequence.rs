@@ -1724,7 +1724,6 @@ mod tests {
     use super::*;
     use crate::observe::observations;
     use crate::synth::scene;
-    use vbhas_motion::{read_bvh, BvhReadOptions};
 
     #[test]
     fn joint_limits_pull_a_hyper_extended_knee_back() {
@@ -1734,14 +1733,7 @@ mod tests {
         // that other root hyper-extends the left knee by well past 5° is a
         // configuration the reprojection and bone terms cannot tell from
         // the truth; only the joint limit can.
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../fixtures/cmu-misc/131_01.bvh"
-        );
-        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
-            .and_then(|m| m.resample(30.0))
-            .and_then(|m| m.slice(0, 249))
-            .expect("fixture");
+        let motion = crate::synth::cmu_clip("131_01.bvh", 249);
         let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
         let (r, t) = sc.view.cam_from_world();
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
@@ -1811,18 +1803,16 @@ mod length_tests {
     use super::*;
     use crate::observe::observations;
     use crate::synth::{scene, Scene};
-    use vbhas_motion::{fit_vbhas16, read_bvh, vbhas16_skeleton, BvhReadOptions, Unit};
+    use vbhas_motion::{fit_vbhas16, vbhas16_skeleton, Unit};
 
     fn clip(frames: usize) -> Scene {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../fixtures/cmu-misc/131_01.bvh"
-        );
-        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
-            .and_then(|m| m.resample(30.0))
-            .and_then(|m| m.slice(0, frames))
-            .expect("fixture");
-        scene(&motion, 4.0, 0.0, 50.0).expect("scene")
+        scene(
+            &crate::synth::cmu_clip("131_01.bvh", frames),
+            4.0,
+            0.0,
+            50.0,
+        )
+        .expect("scene")
     }
 
     fn default_model() -> BodyModel {
@@ -1925,13 +1915,7 @@ mod length_tests {
         // 131_03 (a hop), exact 2D, the default skeleton and no skeleton
         // known: the whole solver with the proportions fitted against it
         // on the default's (`crates/recon/README.md`, the report's row).
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../fixtures/cmu-misc/131_03.bvh"
-        );
-        let motion = read_bvh(path.as_ref(), BvhReadOptions::default())
-            .and_then(|m| m.resample(30.0))
-            .expect("fixture");
+        let motion = crate::synth::cmu_clip("131_03.bvh", usize::MAX);
         let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let start = default_model();

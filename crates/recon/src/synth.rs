@@ -143,3 +143,17 @@ pub(crate) fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {
         ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
 }
+
+/// The first `frames` (all, if fewer) of the repository's CMU clip
+/// `fixtures/cmu-misc/NAME` at 30 fps, for the crate's unit tests.
+#[cfg(test)]
+pub(crate) fn cmu_clip(name: &str, frames: usize) -> Motion {
+    let path = format!(
+        "{}/../../fixtures/cmu-misc/{name}",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let m = vbhas_motion::read_bvh(path.as_ref(), Default::default())
+        .and_then(|m| m.resample(30.0))
+        .expect("fixture");
+    m.slice(0, frames.min(m.frames())).expect("slice")
+}
