@@ -77,8 +77,8 @@ pub use detect::{
 pub use document::{PlanarViews, PLANAR_VIEWS_KIND, PLANAR_VIEWS_VERSION};
 pub use error::{CalibError, Result};
 pub use pose::{
-    focal_for_hfov, key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams,
-    PoseSolution, StartReport, FALLBACK_HFOV_DEG,
+    key_triangle_pose, KeyTriangle, KeyTrianglePose, LoweParams, PoseParams, PoseSolution,
+    StartReport, FALLBACK_HFOV_DEG,
 };
 pub use stereo::{
     calibrate_stereo, epipolar_distance, epipolar_line, essential_matrix, fundamental_matrix,
@@ -93,8 +93,8 @@ pub use tsai_calibration::{
     TsaiOptions, TsaiPoints, TsaiResult, TsaiStage, TsaiStdErrors,
 };
 pub use vbhas_motion::camera::{
-    d_rotate_d_vector, nearest_rotation, rotation_from_vector, skew_matrix, vector_from_rotation,
-    Camera, CameraDocument, Distorted, Distortion, Intrinsics, NamedCamera, Pose, Projection,
-    RigDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION, RIG_KIND, RIG_VERSION,
+    d_rotate_d_vector, focal_for_hfov, nearest_rotation, rotation_from_vector, skew_matrix,
+    vector_from_rotation, Camera, CameraDocument, Distorted, Distortion, Intrinsics, NamedCamera,
+    Pose, Projection, RigDocument, ViewReport, CAMERA_KIND, CAMERA_VERSION, RIG_KIND, RIG_VERSION,
 };
 pub use zhang::{calibrate_plane, homography, parse_points, ZhangOptions, ZhangResult};

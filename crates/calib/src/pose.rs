@@ -115,12 +115,6 @@ impl KeyTriangle {
 /// estimates it): a normal lens.
 pub const FALLBACK_HFOV_DEG: f64 = 50.0;
 
-/// The focal length, pixels, of an image `width_px` wide seen over a
-/// horizontal field of view of `hfov_deg`: `(W/2) / tan(hfov/2)`.
-pub fn focal_for_hfov(hfov_deg: f64, width_px: f64) -> f64 {
-    0.5 * width_px / (0.5 * hfov_deg).to_radians().tan()
-}
-
 /// Options of [`key_triangle_pose`]; defaults from spec 02 §3.9 and §7.4.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PoseParams {
@@ -874,6 +868,7 @@ mod tests {
 
     #[test]
     fn a_field_of_view_gives_its_focal_length() {
+        use vbhas_motion::camera::focal_for_hfov;
         // 90° sees half the width at unit depth per side: f = W/2; the
         // fallback on 640 px is the 686.2 px `vbhas recon` warns of.
         assert!((focal_for_hfov(90.0, 640.0) - 320.0).abs() < 1e-9);

@@ -31,7 +31,7 @@ pub fn look_at(
     if size[0] == 0 || size[1] == 0 {
         return Err(RenderError::invalid("image size must be positive"));
     }
-    let f = 0.5 * size[0] as f64 / (0.5 * fov_deg.to_radians()).tan();
+    let f = vbhas_motion::camera::focal_for_hfov(fov_deg, size[0] as f64);
     let intrinsics = Intrinsics {
         fx: f,
         fy: f,

@@ -127,6 +127,12 @@ impl Pose {
     }
 }
 
+/// The focal length, pixels, of an image `width_px` wide seen over a
+/// horizontal field of view of `hfov_deg`: `(W/2) / tan(hfov/2)`.
+pub fn focal_for_hfov(hfov_deg: f64, width_px: f64) -> f64 {
+    0.5 * width_px / (0.5 * hfov_deg).to_radians().tan()
+}
+
 /// `R = exp([r]×)` (Rodrigues' formula).
 pub fn rotation_from_vector(r: &Vector3<f64>) -> Matrix3<f64> {
     let theta2 = r.norm_squared();
