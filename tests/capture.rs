@@ -220,3 +220,56 @@ fn a_failing_capture_writes_nothing() {
         .stderr(predicates::str::contains("empty"));
     assert!(!out.exists());
 }
+
+/// A folder rendered from the middle of a motion (`vbhas render --frames
+/// 30:40` writes `00030.png`…, and a truth that starts at frame 30) is
+/// tracked and reconstructed with `--first-frame 30`: the track keeps the
+/// motion's frame numbers, so it lines up with the truth, and recon's
+/// brightness cue reads the folder's first file. Without the flag the
+/// labels' frame 30 lies outside the folder's 0..10: an error naming the
+/// folder's first file and the flag, and nothing written.
+#[test]
+fn a_folder_from_the_middle_of_a_motion_keeps_its_frame_numbers() {
+    let dir = scratch();
+    let d = dir.path();
+    let (frames, cam) = render_natural(d, &fixture(CLIP), "30:40");
+    let truth_path = frames.join("truth.track2d.json");
+    let truth = Track2d::from_json(&read(&truth_path)).unwrap();
+    assert_eq!(truth.first_frame, 30);
+    let (bvh, track) = (d.join("c.bvh"), d.join("c.track2d.json"));
+    let capture = |extra: &[&str]| {
+        let mut cmd = vbhas();
+        cmd.arg("capture")
+            .arg(&frames)
+            .arg("--labels")
+            .arg(&truth_path)
+            .arg("--camera")
+            .arg(&cam)
+            .arg("--skeleton")
+            .arg(fixture(CLIP))
+            .args(["--solver", "book", "--track"])
+            .arg(&track)
+            .arg("-o")
+            .arg(&bvh)
+            .args(extra);
+        cmd.assert()
+    };
+    use predicates::prelude::*;
+    capture(&[]).code(1).stderr(
+        predicates::str::contains("00030.png").and(predicates::str::contains("--first-frame")),
+    );
+    assert!(!bvh.exists() && !track.exists());
+
+    capture(&["--first-frame", "30"]).success();
+    let tracked = Track2d::from_json(&read(&track)).unwrap();
+    assert_eq!(tracked.first_frame, 30);
+    let p = vbhas_eval::Eval2dParams {
+        visible_only: true,
+        ..Default::default()
+    };
+    let report = vbhas_eval::eval_2d(&truth, &tracked, &p).unwrap();
+    assert_eq!(report.frames, [30, 40]);
+    let mean = report.summary.mean_px.unwrap();
+    assert!(mean < 5.0, "mean {mean} px");
+    assert!(bvh.exists());
+}

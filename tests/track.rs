@@ -530,7 +530,7 @@ fn bad_input_fails_clearly_and_writes_nothing() {
     let f = write(&d.join("fix.json"), bad_fix.to_json().unwrap());
     let e = run(&ok_labels, &frames, &["--fix", f.to_str().unwrap()]);
     assert!(
-        e.contains("fix.json") && e.contains("frame 7") && e.contains("past"),
+        e.contains("fix.json") && e.contains("frame 7") && e.contains("outside the folder's"),
         "{e}"
     );
 }

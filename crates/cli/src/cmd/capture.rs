@@ -46,6 +46,7 @@ pub struct Args {
 /// Runs `vbhas capture`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let frames = args.input.frames.clone();
+    let first_frame = args.input.first_frame;
     let track_args = super::track::Args {
         input: args.input,
         output: None,
@@ -69,6 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         view: None,
         rig: None,
         frames: Some(frames.clone()),
+        first_frame,
         params: args.recon_params,
         print_params: false,
         output: args.output,

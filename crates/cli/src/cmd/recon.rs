@@ -64,6 +64,10 @@ pub struct Args {
     /// The video frames (folder), for the book's brightness cue in frame 0.
     #[arg(long, value_name = "DIR")]
     pub frames: Option<PathBuf>,
+    /// The frame number of the --frames folder's first file (default 0), as
+    /// `vbhas track --first-frame`.
+    #[arg(long, value_name = "N", default_value_t = 0, requires = "frames")]
+    pub first_frame: usize,
     /// Parameters as JSON (fields of --print-params, which with --rig shows
     /// the triangulation's; missing ones default).
     #[arg(long, value_name = "FILE.json")]
@@ -170,18 +174,25 @@ fn view(args: &Args, track_size: Option<[u32; 2]>) -> anyhow::Result<View> {
 /// The first tracked frame's image, for the brightness cue.
 fn first_image(
     dir: &Path,
+    first_file: usize,
     track: &Track2d,
     size: Option<[u32; 2]>,
 ) -> anyhow::Result<image::RgbImage> {
     let paths = vbhas_render::frame_paths(dir)?;
-    let path = paths.get(track.first_frame).ok_or_else(|| {
-        anyhow::anyhow!(
-            "{}: {} frames, but the track starts at frame {}",
-            dir.display(),
-            paths.len(),
-            track.first_frame
-        )
-    })?;
+    let path = track
+        .first_frame
+        .checked_sub(first_file)
+        .and_then(|k| paths.get(k))
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: frames {first_file}..{} ({} first; --first-frame sets its number), \
+                 but the track starts at frame {}",
+                dir.display(),
+                first_file + paths.len(),
+                paths[0].file_name().unwrap_or_default().to_string_lossy(),
+                track.first_frame
+            )
+        })?;
     let img = vbhas_render::read_frame(path)?;
     if let Some([w, h]) = size {
         if img.dimensions() != (w, h) {
@@ -246,7 +257,12 @@ pub(crate) fn lift(
     let view = view(args, track_size)?;
     let obs = observations(track, args.view.as_deref(), &view).with_context(|| name.to_string())?;
     let image = match &args.frames {
-        Some(dir) => Some(first_image(dir, track, track_size.or(view.image_size))?),
+        Some(dir) => Some(first_image(
+            dir,
+            args.first_frame,
+            track,
+            track_size.or(view.image_size),
+        )?),
         None => None,
     };
     let rec = reconstruct(

@@ -81,6 +81,8 @@ pub struct Args {
     #[arg(long, value_name = "FPS", value_parser = parse_fps)]
     pub fps: Option<f64>,
     /// Render frames A..B only: 0-based, half-open; `A:` and `:B` allowed.
+    /// Files and truth keep the motion's frame numbers, so `vbhas track`
+    /// and `vbhas capture` read such a folder with `--first-frame A`.
     #[arg(long, value_name = "A:B")]
     pub frames: Option<FrameRange>,
     /// Frame file format.

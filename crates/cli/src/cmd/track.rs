@@ -108,6 +108,11 @@ pub struct TrackInput {
     /// re-anchored there.
     #[arg(long, value_name = "FIXES.json")]
     pub fix: Option<PathBuf>,
+    /// The frame number of the folder's first file (default 0): labels,
+    /// corrections and the written track count frames from it. A folder
+    /// written by `vbhas render --frames 60:120` starts at 60.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub first_frame: usize,
 }
 
 /// `--similarity`.
@@ -265,13 +270,50 @@ fn report_table(r: &Report) -> String {
 pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
     let params = params(args)?;
     let paths = frame_paths(&args.input.frames)?;
-    let seed = seed(&args.input.labels)?;
+    let offset = args.input.first_frame;
+    let mut seed = seed(&args.input.labels)?;
     let size = vbhas_track::check_frame_sizes(&paths)?;
+    // The tracker counts frames by their place in the folder.
+    let folder_frames = || {
+        format!(
+            "{}: frames {offset}..{} ({} first; --first-frame sets its number)",
+            args.input.frames.display(),
+            offset + paths.len(),
+            paths[0].file_name().unwrap_or_default().to_string_lossy()
+        )
+    };
+    seed.frame = seed
+        .frame
+        .checked_sub(offset)
+        .filter(|&k| k < paths.len())
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: the labels are on frame {}, outside the folder's {}",
+                args.input.labels.display(),
+                seed.frame,
+                folder_frames()
+            )
+        })?;
     let fixes = match &args.input.fix {
         Some(path) => {
             let c = Corrections::from_json(&read_file(path)?)
                 .with_context(|| path.display().to_string())?;
-            fixes_from(&c, paths.len(), size).with_context(|| path.display().to_string())?
+            let inside = offset..offset + paths.len();
+            if let Some(fix) = c.corrections.iter().find(|c| !inside.contains(&c.frame)) {
+                anyhow::bail!(
+                    "{}: a correction of {} on frame {}, outside the folder's {}",
+                    path.display(),
+                    fix.joint,
+                    fix.frame,
+                    folder_frames()
+                );
+            }
+            let mut fixes = fixes_from(&c, offset + paths.len(), size)
+                .with_context(|| path.display().to_string())?;
+            for fix in &mut fixes {
+                fix.frame -= offset;
+            }
+            fixes
         }
         None => Vec::new(),
     };
@@ -280,11 +322,16 @@ pub(crate) fn track(args: &Args) -> anyhow::Result<(Tracked, TrackParams)> {
         paths.len(),
         size[0],
         size[1],
-        seed.frame
+        seed.frame + offset
     ));
     let start = std::time::Instant::now();
-    let tracked: Tracked = track_files(&paths, &seed, &fixes, &params, None)
+    let mut tracked: Tracked = track_files(&paths, &seed, &fixes, &params, None)
         .with_context(|| args.input.frames.display().to_string())?;
+    tracked.track2d.first_frame += offset;
+    for run in &mut tracked.flagged {
+        run.start += offset;
+        run.end += offset;
+    }
     let secs = start.elapsed().as_secs_f64();
     msg::info(format_args!(
         "tracked {} frames in {secs:.2} s ({:.1} frames/s)",
