@@ -3,7 +3,8 @@
 //! (exact 2D and 2 px noise; there also `seq+len`, the sequence solver
 //! fitting the subject's proportions, `fit_lengths`, whose bone ratios
 //! against the truth's close the report).
-//! A fifth case, `limbs ±0.5 %`, is exact 2D through the true camera on
+//! A case of 0.25 px noise (true skeleton and camera) shows how little
+//! noise the root choices stand. Another, `limbs ±0.5 %`, is exact 2D through the true camera on
 //! the true skeleton with its limb bones 0.5 % off (thighs, upper arms
 //! and head longer, shanks and forearms shorter): how much a skeleton
 //! that is nearly right costs.
@@ -17,8 +18,12 @@
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--hfov 50] [--accel M/S²] [--iterations N]
 //! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--rigid-cue]
-//! [--noise-only]` (`--noise-only`: only the 2 px noise case with the true
+//! [--noise-only] [--cases 'PREFIX;..'] [--grid N] [--grid-span S]
+//! [--grid-sigma S]` (`--noise-only`: only the 2 px noise case with the true
 //! skeleton and camera, only the `sequence` solver, for slow options;
+//! `--cases`: only the cases whose label starts with one of these;
+//! `--grid`, `--grid-span`, `--grid-sigma`: `ReconParams::lift_grid` and
+//! its span and spread;
 //! `--prior W`: the prior at weight W in the root choices too,
 //! `prior_lift`; `--rigid-cue`: the book solver's `rigid_cue`; `--hfov`:
 //! the scene camera's horizontal field of view, degrees, while the "no f"
@@ -73,6 +78,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let Some(a) = get("--limit") {
         params.joint_limit_weight = a.parse()?;
     }
+    if let Some(a) = get("--grid") {
+        params.lift_grid = a.parse()?;
+    }
+    if let Some(a) = get("--grid-span") {
+        params.lift_grid_span = a.parse()?;
+    }
+    if let Some(a) = get("--grid-sigma") {
+        params.lift_grid_sigma = a.parse()?;
+    }
     if args.iter().any(|a| a == "--rigid-cue") {
         params.rigid_cue = true;
     }
@@ -94,6 +108,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "case", "solver", "MPJPE mm", "PA mm", "BVH MPJPE", "BVH PA", "BVH-pts mm", "secs"
     );
     let noisy = add_noise(&sc.track, 2.0, 1);
+    let slightly = add_noise(&sc.track, 0.25, 1);
     // Default skeleton, no focal length: `vbhas recon`'s HFOV fallback (the
     // scene's own unless --hfov says otherwise) and the default
     // camera→world mapping; PA-MPJPE is what compares, as the world frames
@@ -111,7 +126,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         &'a Skeleton,
         &'a View,
     );
-    let cases: [Case; 5] = [
+    let cases: [Case; 6] = [
         (
             "exact 2D, true skeleton+camera",
             &sc.track,
@@ -122,6 +137,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         (
             "2 px noise, true skeleton+camera",
             &noisy,
+            &sc.model,
+            &true_skeleton,
+            &sc.view,
+        ),
+        (
+            "0.25 px noise, true skel+camera",
+            &slightly,
             &sc.model,
             &true_skeleton,
             &sc.view,
@@ -157,9 +179,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..params.clone()
     };
     let noise_only = args.iter().any(|a| a == "--noise-only");
+    // `--cases 'a;b'`: only the cases whose label starts with one of these.
+    let only: Option<Vec<String>> =
+        get("--cases").map(|c| c.split(';').map(str::to_string).collect());
     let mut ratios = Vec::new();
     for (label, track, model, skeleton, view) in cases {
-        if noise_only && !label.starts_with("2 px noise, true") {
+        if noise_only && !label.starts_with("2 px noise, true")
+            || only
+                .as_ref()
+                .is_some_and(|o| !o.iter().any(|c| label.starts_with(c.as_str())))
+        {
             continue;
         }
         let default_skel = label.contains("default skel");

@@ -676,6 +676,7 @@ fn lift_groups(
         let mut cands: Vec<Vec<Vec<DVec3>>> = Vec::with_capacity(n);
         let mut unary: Vec<Vec<f64>> = Vec::with_capacity(n);
         let mut counts: Vec<Vec<u8>> = Vec::with_capacity(n);
+        let mut codes: Vec<Vec<Codes>> = Vec::with_capacity(n);
         for (k, pk) in pts.iter().enumerate() {
             let m = marginals.map(|m| &m[gi]);
             let before = &groups[..gi];
@@ -688,6 +689,7 @@ fn lift_groups(
             );
             unary.push(c.unary);
             counts.push(c.roots);
+            codes.push(c.codes);
         }
         // The pelvis's eight combinations (cubic in them already) and its
         // rigid distances: second differences; each limb's four: third.
@@ -707,6 +709,13 @@ fn lift_groups(
             cands,
             unary,
             counts,
+            codes,
+            grid: if group.len() <= 2 {
+                params.lift_grid
+            } else {
+                0
+            },
+            span: params.lift_grid_span,
             path,
             jerk,
         });
@@ -724,6 +733,7 @@ fn decisions_of(obs: &Observations, lifted: &[LiftedGroup]) -> Vec<Decision> {
             for (bit, &(child, _)) in g.group.iter().enumerate() {
                 let lost = obs.rays[k][child].is_none();
                 let roots = g.counts[k][bit];
+                let code = g.codes[k][g.path[k]][bit];
                 if roots != 1 || lost {
                     decisions.push(Decision {
                         frame: obs.first_frame + k,
@@ -731,8 +741,20 @@ fn decisions_of(obs: &Observations, lifted: &[LiftedGroup]) -> Vec<Decision> {
                         roots,
                         chosen: match (lost, roots) {
                             (true, _) => Choice::Carried,
-                            (_, 2) if (g.path[k] >> bit) & 1 == 0 => Choice::Near,
-                            (_, 2) => Choice::Far,
+                            (_, 2) if code == 0 => Choice::Near,
+                            (_, 2) if code == 1 => Choice::Far,
+                            // A grid point: the side of the ray's foot it
+                            // lies on, the foot itself as a tangent.
+                            (_, 2) => {
+                                let s = grid_share(code as usize - 2, g.grid);
+                                if s.abs() < 1e-12 {
+                                    Choice::Tangent
+                                } else if s < 0.0 {
+                                    Choice::Near
+                                } else {
+                                    Choice::Far
+                                }
+                            }
                             _ => Choice::Tangent,
                         },
                         cue: if lost {
@@ -753,12 +775,18 @@ fn decisions_of(obs: &Observations, lifted: &[LiftedGroup]) -> Vec<Decision> {
 }
 
 /// One group as [`lift_groups`] chose it: its candidates per frame (the
-/// members' positions), their unary costs and root counts, the path.
+/// members' positions), their unary costs, root counts and codes, the
+/// path.
 struct LiftedGroup {
     group: &'static [(usize, usize)],
     cands: Vec<Vec<Vec<DVec3>>>,
     unary: Vec<Vec<f64>>,
     counts: Vec<Vec<u8>>,
+    codes: Vec<Vec<Codes>>,
+    /// The grid points a member's close roots got (`lift_grid` or 0).
+    grid: usize,
+    /// `lift_grid_span`.
+    span: f64,
     path: Vec<usize>,
     /// Chosen by third differences (a limb or the head of the raw lift).
     jerk: bool,
@@ -775,7 +803,8 @@ const RUN_PRIOR_WEIGHT: f64 = 0.01;
 
 /// Where a bone's two roots come closer than this share of its length at
 /// a local least distance, [`flip_runs`] takes it for a crossing, where a
-/// run may end `[O]`: 0.15.
+/// run may end `[O]`: 0.15 (with `lift_grid`, its span if larger: a bone
+/// slightly too long never brings its roots closer than `2√(2ε)` of it).
 const RUN_CROSSING: f64 = 0.15;
 
 /// Step 2b `[O]`: third differences leave a limb on its mirror root for a
@@ -800,23 +829,44 @@ fn flip_runs_by_prior(
     };
     let full = prior.marginal(PRIOR_DIM);
     for g in lifted.iter_mut().filter(|g| g.jerk) {
-        let cost: Vec<Vec<f64>> = pts
-            .par_iter()
-            .zip(&g.cands)
-            .map(|(p, ck)| {
-                ck.iter()
-                    .map(|c| {
-                        let mut q = *p;
-                        for (&(child, _), x) in g.group.iter().zip(c) {
-                            q[child] = *x;
-                        }
-                        2.0 * RUN_PRIOR_WEIGHT * full.cost(&pose_features(&q))
-                    })
-                    .collect()
+        // Flips only ever reach the path's candidate mirrored by some
+        // mask: the prior of those alone (the others never enter the
+        // cost, and with `lift_grid` they are most of them).
+        let masks = 1usize << g.group.len();
+        let cost: Vec<Vec<f64>> = (&*pts, &g.cands, &g.codes, &g.path)
+            .into_par_iter()
+            .map(|(p, ck, codes, &at)| {
+                let mut c = vec![f64::INFINITY; ck.len()];
+                for i in (0..masks).filter_map(|m| flipped(codes, at, m, g.grid)) {
+                    let mut q = *p;
+                    for (&(child, _), x) in g.group.iter().zip(&ck[i]) {
+                        q[child] = *x;
+                    }
+                    c[i] = 2.0 * RUN_PRIOR_WEIGHT * full.cost(&pose_features(&q));
+                }
+                c
             })
             .collect();
         let lens: Vec<f64> = g.group.iter().map(|&(c, k)| link(model, c, k)).collect();
-        if flip_runs(&g.cands, &g.unary, &cost, &lens, sigma_acc, &mut g.path) {
+        let flip = |k: usize, at: usize, mask: usize| flipped(&g.codes[k], at, mask, g.grid);
+        // With the grid the path may cross wherever the roots lie within
+        // its span, and a run may end there.
+        let crossing = if g.grid > 0 {
+            RUN_CROSSING.max(g.span)
+        } else {
+            RUN_CROSSING
+        };
+        let (cands, unary) = (&g.cands, &g.unary);
+        if flip_runs(
+            cands,
+            unary,
+            &cost,
+            &lens,
+            crossing,
+            sigma_acc,
+            flip,
+            &mut g.path,
+        ) {
             for (k, p) in pts.iter_mut().enumerate() {
                 for (bit, &(child, _)) in g.group.iter().enumerate() {
                     p[child] = g.cands[k][g.path[k]][bit];
@@ -851,19 +901,37 @@ fn jerk_cost(
     c
 }
 
-/// Flips runs of `path` (candidate indices, one bit a member of the
-/// group) between a member's crossings ([`RUN_CROSSING`]), or a crossing
+/// The candidate of frame `k`'s `codes` that is candidate `at` with the
+/// members of `mask` (one bit a member) mirrored in depth, if the frame has
+/// it (a lower member's grid depends on where its upper one lies).
+fn flipped(codes: &[Codes], at: usize, mask: usize, grid: usize) -> Option<usize> {
+    let mut c = codes[at];
+    for (b, x) in c.iter_mut().enumerate() {
+        if (mask >> b) & 1 == 1 {
+            *x = mirror_code(*x, grid);
+        }
+    }
+    codes.iter().position(|x| *x == c)
+}
+
+/// Flips runs of `path` (candidate indices; `flip(k, at, mask)` is frame
+/// `k`'s candidate `at` with the members of `mask`, one bit a member,
+/// mirrored, [`flipped`]) between a member's crossings (its roots closer
+/// than `crossing` of its length at a local least distance, [`RUN_CROSSING`]), or a crossing
 /// and the clip's start or end: the member's bit, and for the upper
 /// member its lower one's too (the whole limb mirrored); each run's end
 /// at the crossing's frame or the next. The best flip of each run that
 /// lowers [`jerk_cost`] with `prior` is kept; up to three passes.
 /// Whether anything was flipped.
+#[allow(clippy::too_many_arguments)]
 fn flip_runs(
     cands: &[Vec<Vec<DVec3>>],
     unary: &[Vec<f64>],
     prior: &[Vec<f64>],
     lens: &[f64],
+    crossing: f64,
     sigma: f64,
+    flip: impl Fn(usize, usize, usize) -> Option<usize>,
     path: &mut [usize],
 ) -> bool {
     let n = path.len();
@@ -877,15 +945,14 @@ fn flip_runs(
             }
             let sep: Vec<f64> = (0..n)
                 .map(|k| {
-                    let other = path[k] ^ (1 << bit);
-                    cands[k]
-                        .get(other)
-                        .map_or(f64::INFINITY, |o| cands[k][path[k]][bit].distance(o[bit]))
+                    flip(k, path[k], 1 << bit).map_or(f64::INFINITY, |o| {
+                        cands[k][path[k]][bit].distance(cands[k][o][bit])
+                    })
                 })
                 .collect();
             let mut bounds = vec![0];
             bounds.extend((1..n.saturating_sub(1)).filter(|&k| {
-                sep[k] <= sep[k - 1] && sep[k] <= sep[k + 1] && sep[k] < RUN_CROSSING * len
+                sep[k] <= sep[k - 1] && sep[k] <= sep[k + 1] && sep[k] < crossing * len
             }));
             bounds.push(n);
             let masks: &[usize] = if bit + 1 < lens.len() {
@@ -905,12 +972,16 @@ fn flip_runs(
                     let (lo, hi) = (s.saturating_sub(3), (e + 3).min(n));
                     let now = jerk_cost(cands, unary, prior, w, path, lo, hi);
                     for &mask in masks {
-                        if (s..e).any(|k| path[k] ^ mask >= cands[k].len()) {
-                            continue;
-                        }
                         trial[lo..hi].copy_from_slice(&path[lo..hi]);
-                        for t in &mut trial[s..e] {
-                            *t ^= mask;
+                        let all = (s..e).all(|k| match flip(k, path[k], mask) {
+                            Some(o) => {
+                                trial[k] = o;
+                                true
+                            }
+                            None => false,
+                        });
+                        if !all {
+                            continue;
                         }
                         let d = jerk_cost(cands, unary, prior, w, &trial, lo, hi) - now;
                         if d < -1e-9 && best.is_none_or(|b| d < b.0) {
@@ -919,9 +990,12 @@ fn flip_runs(
                     }
                 }
                 if let Some((_, s, e, mask)) = best {
-                    for (t, p) in trial[s..e].iter_mut().zip(&mut path[s..e]) {
-                        *p ^= mask;
-                        *t = *p;
+                    for k in s..e {
+                        // Every frame of the run has its flip (tried above).
+                        if let Some(o) = flip(k, path[k], mask) {
+                            path[k] = o;
+                        }
+                        trial[k] = path[k];
                     }
                     improved = true;
                 }
@@ -935,19 +1009,50 @@ fn flip_runs(
     any
 }
 
+/// The most members a group has ([`GROUPS`]' arms and legs).
+const MAX_MEMBERS: usize = 4;
+
+/// Which point of its ray a group member took: 0 the near root, 1 the far
+/// one (the same point when there is one), `2 + i` the `i`-th of
+/// [`ReconParams::lift_grid`]'s points between them.
+type Codes = [u8; MAX_MEMBERS];
+
+/// The `i`-th of `count` points between two roots, as a share of the
+/// half-gap from their midpoint (the ray's foot): evenly spaced inside
+/// (−1, 1), so that point `count − 1 − i` is its mirror.
+fn grid_share(i: usize, count: usize) -> f64 {
+    -1.0 + 2.0 * (i + 1) as f64 / (count + 1) as f64
+}
+
+/// `code`'s depth mirror about the ray's foot: near and far swap, a grid
+/// point takes its mirror.
+fn mirror_code(code: u8, grid: usize) -> u8 {
+    match code {
+        0 => 1,
+        1 => 0,
+        g => (2 + grid - 1 - (g as usize - 2)) as u8,
+    }
+}
+
 /// One frame's candidates for a group: every combination of its joints'
-/// roots, as whole poses, with their unary costs (`Σr²`, the DP's units)
-/// and each joint's number of roots.
+/// roots (and grid points), as whole poses, with their unary costs (`Σr²`,
+/// the DP's units), each joint's number of roots and what each member
+/// took. The combinations of roots alone come first, the `bit`-th
+/// member's root in bit `bit` of the index; those with a grid point after
+/// them.
 struct GroupCandidates {
     poses: Vec<[DVec3; 16]>,
     unary: Vec<f64>,
     roots: Vec<u8>,
+    codes: Vec<Codes>,
 }
 
 /// The candidates of `group` in frame `k`, the groups `before` it lifted
-/// already, from the placed joints of `pk` (step 2): ray–sphere roots, a ray's miss, the anatomy rules, rigid
-/// distances to placed joints, the hinges' limits and the pose prior's
-/// marginal `prior` over the groups placed with this one.
+/// already, from the placed joints of `pk` (step 2): ray–sphere roots, a
+/// ray's miss, the anatomy rules, rigid distances to placed joints, the
+/// hinges' limits and the pose prior's marginal `prior` over the groups
+/// placed with this one; for a limb or the head, with `lift_grid`, the
+/// points between close roots at their distances' misfit.
 #[allow(clippy::too_many_arguments)]
 fn group_candidates(
     obs: &Observations,
@@ -961,55 +1066,111 @@ fn group_candidates(
     pk: &[DVec3; 16],
 ) -> GroupCandidates {
     let penalty = (params.anatomy_penalty_mps2 / params.accel_mps2).powi(2);
-    let combos = 1usize << group.len();
-    let mut ck = Vec::with_capacity(combos);
-    let mut uk = Vec::with_capacity(combos);
-    let mut nk = Vec::new();
-    for c in 0..combos {
-        let mut p = *pk;
-        let mut u = 0.0;
-        for (bit, &(child, known)) in group.iter().enumerate() {
-            let len = link(model, child, known);
+    let grid = if group.len() <= 2 {
+        params.lift_grid
+    } else {
+        0
+    };
+    // Members placed one after another, each partial combination expanded
+    // by the next member's options (its roots depend on where its
+    // neighbour went).
+    let mut partial: Vec<([DVec3; 16], f64, Codes)> = vec![(*pk, 0.0, [0; MAX_MEMBERS])];
+    let mut nk = Vec::with_capacity(group.len());
+    for (bit, &(child, known)) in group.iter().enumerate() {
+        let len = link(model, child, known);
+        let mut next = Vec::with_capacity(partial.len() * (2 + grid));
+        for (pi, (p, u, codes)) in partial.iter().enumerate() {
             let base = p[known];
+            let mut options: Vec<(DVec3, f64)> = Vec::with_capacity(2 + grid);
             if len < ZERO_BONE_M {
-                p[child] = base;
-                if c == 0 {
+                options.extend([(base, 0.0), (base, 0.0)]);
+                if pi == 0 {
                     nk.push(1);
                 }
-                continue;
-            }
-            let roots = match ray_or_nearest(obs, k, child) {
-                Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
-                // Never seen: straight away from the camera.
-                None => Roots::Tangent(base + base.normalize_or_zero() * len),
-            };
-            if c == 0 {
-                nk.push(roots.count());
-            }
-            let x = roots.candidates()[(c >> bit) & 1];
-            if let Roots::Miss { distance_m, .. } = roots {
-                u += ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2);
-            }
-            if violates(child, x, &p) || hinge_violates(child, x, &p) {
-                u += penalty * sigma_acc.powi(2);
-            }
-            p[child] = x;
-            // Rigid distances to joints already placed (the pelvis).
-            for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
-                let other = if a == child {
-                    b
-                } else if b == child {
-                    a
-                } else {
-                    continue;
+            } else {
+                let roots = match ray_or_nearest(obs, k, child) {
+                    Some(ray) => ray_sphere(ray, base, len, params.tangent_tol),
+                    // Never seen: straight away from the camera.
+                    None => Roots::Tangent(base + base.normalize_or_zero() * len),
                 };
-                if other == known || !placed(other, before, group, bit) {
+                if pi == 0 {
+                    nk.push(roots.count());
+                }
+                let miss = match roots {
+                    Roots::Miss { distance_m, .. } => {
+                        ((distance_m - len) / params.sigma_bone_m).powi(2) * sigma_acc.powi(2)
+                    }
+                    _ => 0.0,
+                };
+                options.extend(roots.candidates().map(|x| (x, miss)));
+                // One member off its roots at a time: a crossing of both
+                // bones in one frame is rare, and the DP's work grows with
+                // the fourth power of the candidates.
+                let on_grid = codes.iter().any(|&c| c >= 2);
+                if let Roots::Two { near, far } = roots {
+                    if grid > 0 && !on_grid && near.distance(far) < params.lift_grid_span * len {
+                        let sigma = params.lift_grid_sigma * len;
+                        let (mid, half) = ((near + far) * 0.5, (far - near) * 0.5);
+                        options.extend((0..grid).map(|i| {
+                            let x = mid + half * grid_share(i, grid);
+                            let r = (x.distance(base) - len) / sigma;
+                            (x, r * r * sigma_acc.powi(2))
+                        }));
+                    }
+                }
+            }
+            for (code, &(x, cost)) in options.iter().enumerate() {
+                let mut p = *p;
+                let mut u = u + cost;
+                let mut codes = *codes;
+                codes[bit] = code as u8;
+                if len < ZERO_BONE_M {
+                    p[child] = x;
+                    next.push((p, u, codes));
                     continue;
                 }
-                let r = ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
-                u += r * r * sigma_acc.powi(2);
+                if violates(child, x, &p) || hinge_violates(child, x, &p) {
+                    u += penalty * sigma_acc.powi(2);
+                }
+                p[child] = x;
+                // Rigid distances to joints already placed (the pelvis).
+                for (q, &(a, b)) in RIGID_PAIRS.iter().enumerate() {
+                    let other = if a == child {
+                        b
+                    } else if b == child {
+                        a
+                    } else {
+                        continue;
+                    };
+                    if other == known || !placed(other, before, group, bit) {
+                        continue;
+                    }
+                    let r = ((p[child] - p[other]).length() - model.rigid[q]) / params.sigma_bone_m;
+                    u += r * r * sigma_acc.powi(2);
+                }
+                next.push((p, u, codes));
             }
         }
+        partial = next;
+    }
+    // The combinations of roots alone at their bit indices, then the rest.
+    let combos = 1usize << group.len();
+    let mut order: Vec<usize> = vec![usize::MAX; combos];
+    let mut extra = Vec::new();
+    for (i, (_, _, codes)) in partial.iter().enumerate() {
+        if codes.iter().all(|&c| c < 2) {
+            let at: usize = (0..group.len()).map(|b| (codes[b] as usize) << b).sum();
+            order[at] = i;
+        } else {
+            extra.push(i);
+        }
+    }
+    order.extend(extra);
+    let mut ck = Vec::with_capacity(order.len());
+    let mut uk = Vec::with_capacity(order.len());
+    let mut codes = Vec::with_capacity(order.len());
+    for i in order {
+        let (p, mut u, c) = partial[i];
         // The hinges this group closes, at the refinement's weight
         // (its cost is ½r², the DP's Σ|Δ²|²/σ², twice as much).
         for (hinge, &(_, _, lower, _)) in HINGES.iter().enumerate() {
@@ -1026,11 +1187,13 @@ fn group_candidates(
         }
         ck.push(p);
         uk.push(u / sigma_acc.powi(2));
+        codes.push(c);
     }
     GroupCandidates {
         poses: ck,
         unary: uk,
         roots: nk,
+        codes,
     }
 }
 
@@ -1795,6 +1958,79 @@ mod tests {
         };
         refine(&one, &sc.model, &params, 0.1, &mut pts);
         assert!(pts[0][j::L_ANKLE].distance(truth[j::L_ANKLE]) < 1e-6);
+    }
+
+    #[test]
+    fn lift_grid_adds_mirrored_points_between_close_roots_and_keeps_the_roots() {
+        // 131_01 from the front, the left arm from the true shoulder: in a
+        // frame whose elbow's roots lie within `lift_grid_span` of the
+        // upper arm, the grid's points lie on the elbow's ray between its
+        // roots, in mirror pairs about the ray's foot, and the roots'
+        // combinations come first, exactly as without the grid.
+        let motion = crate::synth::cmu_clip("131_01.bvh", 249);
+        let sc = scene(&motion, 4.0, 0.0, 50.0).expect("scene");
+        let (r, t) = sc.view.cam_from_world();
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let group = SPLIT_GROUPS[1];
+        let len = link(&sc.model, j::L_ELBOW, j::L_SHOULDER);
+        let grid = ReconParams {
+            lift_grid: 5,
+            ..ReconParams::default()
+        };
+        let (k, truth) = (0..obs.len())
+            .find_map(|k| {
+                let truth = sc.truth[k].map(|x| r * x + t);
+                let ray = obs.rays[k][j::L_ELBOW]?;
+                match ray_sphere(ray, truth[j::L_SHOULDER], len, 1e-3) {
+                    Roots::Two { near, far }
+                        if near.distance(far) < 0.5 * grid.lift_grid_span * len =>
+                    {
+                        Some((k, truth))
+                    }
+                    _ => None,
+                }
+            })
+            .expect("a frame whose elbow's roots are close");
+        let at = |p: &ReconParams| {
+            group_candidates(
+                &obs,
+                &sc.model,
+                p,
+                0.1,
+                None,
+                k,
+                &SPLIT_GROUPS[..1],
+                group,
+                &truth,
+            )
+        };
+        let (plain, with) = (at(&ReconParams::default()), at(&grid));
+        assert_eq!(plain.poses.len(), 4);
+        for (i, c) in plain.codes.iter().enumerate() {
+            assert_eq!([c[0] as usize, c[1] as usize], [i & 1, i >> 1]);
+            assert_eq!(plain.poses[i], with.poses[i]);
+            assert!((plain.unary[i] - with.unary[i]).abs() < 1e-12);
+        }
+        // The elbow's five points, each with both of the wrist's roots.
+        assert_eq!(with.poses.len(), 4 + 5 * 2, "frame {k}");
+        let ray = obs.rays[k][j::L_ELBOW].expect("seen");
+        let [near, far] = ray_sphere(ray, truth[j::L_SHOULDER], len, 1e-3).candidates();
+        for (i, c) in with.codes.iter().enumerate().skip(4) {
+            let e = with.poses[i][j::L_ELBOW];
+            assert!(c[0] >= 2 && c[1] < 2, "{c:?}");
+            assert!(e.cross(ray).length() < 1e-9 * e.length(), "off the ray");
+            assert!(e.distance(near) + e.distance(far) < near.distance(far) + 1e-9);
+            // Its mirror is there, as far on the other side of the foot.
+            let m = flipped(&with.codes, i, 1, 5).expect("the mirror");
+            let foot = (near + far) * 0.5;
+            assert!((with.poses[m][j::L_ELBOW] - foot + (e - foot)).length() < 1e-9);
+            // Inside the sphere: it pays its misfit to the bone.
+            assert!(with.unary[i] > 0.0);
+        }
+        for i in 0..4 {
+            assert_eq!(flipped(&with.codes, i, 1, 5), Some(i ^ 1));
+            assert_eq!(flipped(&with.codes, i, 3, 5), Some(i ^ 3));
+        }
     }
 }
 

@@ -117,6 +117,22 @@ pub struct ReconParams {
     /// and no focal length it gains 27–45 mm PA-MPJPE with 2 px noise on
     /// the CMU clips of `tools/recon_report.sh`; `crates/recon/README.md`).
     pub fit_lengths: bool,
+    /// Sequence solver: points of the ray between a limb joint's (or the
+    /// head's) two roots that the root choices may also take, where the
+    /// roots lie closer than `lift_grid_span` of the bone, each paying its
+    /// distance's misfit to the bone (σ `lift_grid_sigma` of the bone);
+    /// 0 disables `[O]`: 0. With a bone slightly too long the ray never
+    /// touches its sphere at a crossing and the roots stay apart there, so
+    /// without these the true path must jump the gap in one frame.
+    pub lift_grid: usize,
+    /// Sequence solver: roots closer than this share of the bone get
+    /// `lift_grid`'s points between them, and a run of the root choices
+    /// may end where they do `[O]`: 0.3 (a bone up to 1 % too long).
+    pub lift_grid_span: f64,
+    /// Sequence solver: spread of a `lift_grid` point's distance from its
+    /// parent about the bone, as a share of the bone `[O]`: 0.1 (0.01 and
+    /// 0.05 left more mirror runs with limbs 0.5 % off).
+    pub lift_grid_sigma: f64,
 }
 
 impl Default for ReconParams {
@@ -141,6 +157,9 @@ impl Default for ReconParams {
             prior_weight: 0.3,
             prior_lift: false,
             fit_lengths: false,
+            lift_grid: 0,
+            lift_grid_span: 0.3,
+            lift_grid_sigma: 0.1,
         }
     }
 }

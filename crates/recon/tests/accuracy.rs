@@ -143,6 +143,54 @@ fn exact_2d_the_pose_prior_flips_a_mirror_run_at_the_clips_end() {
     assert!(s < 2.0, "sequence MPJPE {s:.1} mm");
 }
 
+/// `model` with thighs, upper arms and head `share` longer and shanks and
+/// forearms `share` shorter (`recon_report`'s `limbs ±0.5 %`).
+fn limbs_off(model: &vbhas_recon::BodyModel, share: f64) -> vbhas_recon::BodyModel {
+    let at = |name: &str| {
+        VBHAS16_JOINTS
+            .iter()
+            .position(|n| *n == name)
+            .expect("joint")
+    };
+    let mut offsets = model.offsets;
+    for (names, sign) in [
+        (&["L_Knee", "R_Knee", "L_Elbow", "R_Elbow", "Head"][..], 1.0),
+        (&["L_Ankle", "R_Ankle", "L_Wrist", "R_Wrist"][..], -1.0),
+    ] {
+        for name in names {
+            offsets[at(name)] *= 1.0 + sign * share;
+        }
+    }
+    vbhas_recon::BodyModel::from_offsets(offsets).expect("model")
+}
+
+#[test]
+fn exact_2d_the_lift_grid_crosses_with_limbs_slightly_off() {
+    // Exact 2D and the true camera, the limbs 0.5 % off (1–2 mm a bone):
+    // a ray no longer touches its sphere where a bone too long crosses the
+    // plane across its ray, the roots stay 2L√(2ε) apart, and the root
+    // choices took mirror runs, 57.6 mm on 131_01 0:120. With the grid of
+    // points between close roots (and runs ending there) 25.5 mm
+    // (2026-12-24, `recon_report --frames 0:120 --cases 'exact 2D, limbs'`).
+    let sc = scene(&clip("131_01.bvh", 120), 4.0, 0.0, 50.0).expect("scene");
+    let off = Scene {
+        model: limbs_off(&sc.model, 0.005),
+        ..sc.clone()
+    };
+    let with = |lift_grid: usize| {
+        let params = ReconParams {
+            lift_grid,
+            ..ReconParams::default()
+        };
+        let (r, _) = run_with(&off, &off.track, Solver::Sequence, &params);
+        r.mpjpe_mm.unwrap()
+    };
+    let (plain, grid) = (with(0), with(5));
+    eprintln!("131_01 0:120, limbs ±0.5 %: {plain:.1} mm, with the grid {grid:.1}");
+    assert!(plain > 45.0, "without the grid {plain:.1} mm");
+    assert!(grid < 35.0, "with the grid {grid:.1} mm");
+}
+
 #[test]
 #[ignore = "slow in debug, and not reached: 1 of 32 above 5 mm, 86_01 0:600 from the front 7.4 mm (2026-12-24)"]
 fn exact_2d_every_view_reaches_the_target() {
