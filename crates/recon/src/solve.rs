@@ -123,7 +123,11 @@ pub struct ReconParams {
     /// distance's misfit to the bone (σ `lift_grid_sigma` of the bone);
     /// 0 disables `[O]`: 0. With a bone slightly too long the ray never
     /// touches its sphere at a crossing and the roots stay apart there, so
-    /// without these the true path must jump the gap in one frame.
+    /// without these the true path must jump the gap in one frame. Off by
+    /// default: at 5, limbs 0.5 % off come 2–45 mm MPJPE nearer on the CMU
+    /// clips of `tools/recon_report.sh`, but exact 2D from eight headings
+    /// misses 5 mm on 5 of 32 views against 1, and the noisy and no-f rows
+    /// move both ways (`crates/recon/README.md`).
     pub lift_grid: usize,
     /// Sequence solver: roots closer than this share of the bone get
     /// `lift_grid`'s points between them, and a run of the root choices
