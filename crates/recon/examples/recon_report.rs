@@ -17,8 +17,12 @@
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--hfov 50] [--accel M/S²] [--iterations N]
 //! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--rigid-cue]
-//! [--noise-only]` (`--noise-only`: only the 2 px noise case with the true
-//! skeleton and camera, only the `sequence` solver, for slow options;
+//! [--noise-only] [--lengths-only] [--length-bounds N]` (`--noise-only`:
+//! only the 2 px noise
+//! case with the true skeleton and camera, only the `sequence` solver, for
+//! slow options; `--lengths-only`: only the `seq+len` rows and the ratios;
+//! `--length-bounds N`: `seq+len` takes its lengths from the bounds,
+//! `ReconParams::length_bound_rounds`;
 //! `--prior W`: the prior at weight W in the root choices too,
 //! `prior_lift`; `--rigid-cue`: the book solver's `rigid_cue`; `--hfov`:
 //! the scene camera's horizontal field of view, degrees, while the "no f"
@@ -75,6 +79,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if args.iter().any(|a| a == "--rigid-cue") {
         params.rigid_cue = true;
+    }
+    if let Some(a) = get("--length-bounds") {
+        params.length_bound_rounds = a.parse()?;
     }
     if let Some(a) = get("--prior") {
         params.prior_weight = a.parse()?;
@@ -157,6 +164,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..params.clone()
     };
     let noise_only = args.iter().any(|a| a == "--noise-only");
+    let lengths_only = args.iter().any(|a| a == "--lengths-only");
     let mut ratios = Vec::new();
     for (label, track, model, skeleton, view) in cases {
         if noise_only && !label.starts_with("2 px noise, true") {
@@ -170,7 +178,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (Solver::Sequence, "sequence", &params),
             (Solver::Sequence, "seq+len", &fit),
         ] {
-            if noise_only && name != "sequence" || !default_skel && name == "seq+len" {
+            if noise_only && name != "sequence"
+                || !default_skel && name == "seq+len"
+                || lengths_only && name != "seq+len"
+            {
                 continue;
             }
             let t0 = std::time::Instant::now();

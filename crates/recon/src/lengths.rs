@@ -307,3 +307,210 @@ impl BoneLengths {
         self.scale = self.clamp(scale);
     }
 }
+
+/// A bone's bound is taken only where the clip turns it: its least
+/// distance over the frames below this share of its greatest `[O]`. A
+/// bone held at one angle to its rays (one frame, a still clip) says
+/// nothing of its length beyond a lower bound.
+const BOUND_MIN_SPREAD: f64 = 0.05;
+
+/// Share of a bound's frames below the value taken as the bone's length
+/// `[O]`: 1 is the greatest distance (exact 2D); below it, noise.
+pub(crate) const BOUND_QUANTILE: f64 = 1.0;
+
+/// Distance of `p` from the line through the optical centre along `ray`.
+fn ray_distance(p: DVec3, ray: DVec3) -> f64 {
+    p.cross(ray).length() / ray.length()
+}
+
+/// The bone's length from its frames' distances `d`, or `None` where the
+/// clip does not turn it ([`BOUND_MIN_SPREAD`]), shows too few frames, or
+/// the bone has no length (CMU's neck).
+fn envelope(mut d: Vec<f64>, quantile: f64) -> Option<f64> {
+    d.retain(|x| x.is_finite());
+    if d.len() < 3 {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    let (lo, hi) = (d[0], d[d.len() - 1]);
+    if hi < crate::solve::ZERO_BONE_M || hi - lo < BOUND_MIN_SPREAD * hi {
+        return None;
+    }
+    let at = ((d.len() - 1) as f64 * quantile.clamp(0.0, 1.0)).round() as usize;
+    Some(d[at])
+}
+
+/// The bones bounded, (child, parent, whether the parent is a limb's
+/// middle joint or the neck, placed by either of its roots), in tree
+/// order: each parent's own bound comes first.
+const BOUNDED: [(usize, usize, bool); 13] = [
+    (j::ROOT, j::CHEST, false),
+    (j::L_HIP, j::ROOT, false),
+    (j::R_HIP, j::ROOT, false),
+    (j::NECK, j::CHEST, false),
+    (j::HEAD, j::NECK, true),
+    (j::L_ELBOW, j::L_SHOULDER, false),
+    (j::R_ELBOW, j::R_SHOULDER, false),
+    (j::L_WRIST, j::L_ELBOW, true),
+    (j::R_WRIST, j::R_ELBOW, true),
+    (j::L_KNEE, j::L_HIP, false),
+    (j::R_KNEE, j::R_HIP, false),
+    (j::L_ANKLE, j::L_KNEE, true),
+    (j::R_ANKLE, j::R_KNEE, true),
+];
+
+/// Each bone's length from the clip's rays, independent of the roots
+/// chosen for the limbs (Taylor 2000's principle, here under
+/// perspective): with a joint's parent at `p` the child's ray passes `p`
+/// at a distance `d ≤ L`, and `d = L` where the bone crosses the plane
+/// across its ray, as a swinging limb does many times a clip, so `L` is
+/// the upper envelope of `d` over the frames (`quantile`). The parent's
+/// position is the lift's (`pts`) for the trunk's joints (the key
+/// triangle's P3P, the root and hips) and, for a limb's middle joint
+/// (elbow, knee) and the neck, either of its two ray–sphere roots from
+/// its own parent at its bound, the one giving the smaller `d` (a lower
+/// bound whichever the truth is, and the truth's where the joint is on
+/// its near root). Lengths are in the lift's units (the key triangle's
+/// size: P3P holds it). `None` where a bone's bound is not taken (a
+/// still clip, a lost joint; [`envelope`]). The spine is the chest's
+/// bone (child `CHEST`), the root's entry is `None`.
+pub(crate) fn bone_bounds(
+    obs: &crate::observe::Observations,
+    pts: &[[DVec3; 16]],
+    quantile: f64,
+) -> [Option<f64>; 16] {
+    let n = obs.len().min(pts.len());
+    let mut out = [None; 16];
+    for &(child, parent, via_roots) in &BOUNDED {
+        // The bone's own slot: the spine is the chest's bone.
+        let slot = if child == j::ROOT { j::CHEST } else { child };
+        let grand = VBHAS16_PARENTS[parent].unwrap_or(parent);
+        // A middle joint without a bound (CMU's neck has no length) is
+        // the lift's.
+        let parent_len = if via_roots { out[parent] } else { None };
+        let d = (0..n)
+            .filter_map(|k| {
+                let ray = obs.rays[k][child]?;
+                let from = match parent_len {
+                    None => [pts[k][parent]; 2],
+                    Some(len) => {
+                        crate::ray_sphere::ray_sphere(obs.rays[k][parent]?, pts[k][grand], len, 0.0)
+                            .candidates()
+                    }
+                };
+                Some(ray_distance(from[0], ray).min(ray_distance(from[1], ray)))
+            })
+            .collect();
+        out[slot] = envelope(d, quantile);
+    }
+    out
+}
+
+/// `model` with each bone of `bounds` (as [`bone_bounds`] gives them) at
+/// its bound along its rest direction, scaled back to `model`'s standing
+/// height (one camera sees no size), a bone held within `share_bounds`'s
+/// anthropometric shares of the height. A bone without a bound keeps
+/// `model`'s; each side keeps its own (a subject's sides differ by a few
+/// per cent: 131_01's upper arms 0.240 and 0.252 m, and on a bone only
+/// 0.5 % off the lift takes mirrors, `crates/recon/README.md`).
+pub(crate) fn apply_bounds(model: &BodyModel, bounds: &[Option<f64>; 16]) -> Result<BodyModel> {
+    let mut offsets = model.offsets;
+    for (k, b) in bounds.iter().enumerate() {
+        if let Some(len) = b {
+            let dir = offsets[k].normalize_or(DVec3::NEG_Y);
+            offsets[k] = dir * *len;
+        }
+    }
+    let height = |o: &[DVec3; 16]| {
+        (o[j::CHEST] + o[j::NECK] + o[j::HEAD] - o[j::L_HIP] - o[j::L_KNEE] - o[j::L_ANKLE]).y
+    };
+    let (h0, h) = (height(&model.offsets), height(&offsets));
+    if !(h0.is_finite() && h.is_finite()) || h0 <= 1e-3 || h <= 1e-3 {
+        return Ok(model.clone());
+    }
+    for o in &mut offsets {
+        *o *= h0 / h;
+    }
+    // Anthropometric shares of the height for the limbs (the UNKNOWNS'
+    // bounds): a bound outside them falls back to the model's bone.
+    for &(l, r, kind, lo, hi) in &UNKNOWNS {
+        if kind != LENGTH {
+            continue;
+        }
+        for k in [Some(l), r].into_iter().flatten() {
+            let len = offsets[k].length();
+            if !(len >= lo * h0 && len <= hi * h0) {
+                offsets[k] = model.offsets[k];
+            }
+        }
+    }
+    BodyModel::from_offsets(offsets)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observe::observations;
+    use crate::synth::{cmu_clip, scene};
+
+    #[test]
+    fn bounds_from_the_true_positions_are_the_true_bones() {
+        // Exact 2D of 131_01 (whole, 249 frames) and its true positions in
+        // the camera frame: every bound is a lower bound of its bone, and
+        // each limb, the spine and the hips turn enough to reach it
+        // (measured: within 0.8 % of every bone, most to 1e-4).
+        let sc = scene(&cmu_clip("131_01.bvh", 10_000), 4.0, 0.0, 50.0).expect("scene");
+        let (r, t) = sc.view.cam_from_world();
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let pts: Vec<[DVec3; 16]> = sc.truth.iter().map(|p| p.map(|x| r * x + t)).collect();
+        let b = bone_bounds(&obs, &pts, BOUND_QUANTILE);
+        for &(child, _, _) in &BOUNDED {
+            let k = if child == j::ROOT { j::CHEST } else { child };
+            let truth = sc.model.bone[k];
+            if truth < crate::solve::ZERO_BONE_M || k == j::HEAD {
+                // CMU's neck (its base on the chest); the head, upright
+                // all through a walk, turns less than BOUND_MIN_SPREAD.
+                assert!(b[k].is_none(), "bone {k}: {:?}", b[k]);
+                continue;
+            }
+            let Some(got) = b[k] else {
+                panic!("bone {k} has no bound");
+            };
+            assert!(
+                got <= truth * (1.0 + 1e-9) && got > truth * 0.99,
+                "bone {k}: {got} against {truth}"
+            );
+        }
+        // The model they make keeps its standing height and the truth's
+        // proportions.
+        let m = apply_bounds(&sc.model, &b).expect("model");
+        for k in 1..16 {
+            let (a, t) = (m.bone[k], sc.model.bone[k]);
+            assert!(
+                (a - t).abs() <= 0.01 * t + 1e-9,
+                "bone {k}: {a} against {t}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_still_clip_keeps_the_given_bones() {
+        // Every frame the same pose (and a single frame): no bone turns,
+        // so none is bounded and the model comes back as it was, finite.
+        let sc = scene(&cmu_clip("131_01.bvh", 30), 4.0, 0.0, 50.0).expect("scene");
+        let (r, t) = sc.view.cam_from_world();
+        let mut obs = observations(&sc.track, None, &sc.view).expect("observations");
+        for k in 1..obs.len() {
+            obs.rays[k] = obs.rays[0];
+        }
+        let pts = vec![sc.truth[0].map(|x| r * x + t); obs.len()];
+        for frames in [obs.len(), 1] {
+            let mut o = obs.clone();
+            o.rays.truncate(frames);
+            let b = bone_bounds(&o, &pts[..frames], BOUND_QUANTILE);
+            assert!(b.iter().all(Option::is_none), "{b:?}");
+            let m = apply_bounds(&sc.model, &b).expect("model");
+            assert_eq!(m, sc.model);
+        }
+    }
+}

@@ -39,7 +39,7 @@
 use crate::anatomy::violates;
 use crate::banded::BandSolver;
 use crate::key_depths::key_depths;
-use crate::lengths::{BoneLengths, LENGTH_GROUPS};
+use crate::lengths::{apply_bounds, bone_bounds, BoneLengths, BOUND_QUANTILE, LENGTH_GROUPS};
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
 use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_DIM, PRIOR_PREFIXES};
@@ -454,6 +454,14 @@ fn fit_lengths(
     let mut lengths = BoneLengths::new(model)?;
     lengths.start_trunk_from_image(raw);
     let mut fitted = lengths.model(&lengths.scale)?;
+    if params.length_bound_rounds > 0 {
+        for _ in 0..params.length_bound_rounds {
+            let rec = choose(&fitted)?;
+            let bounds = bone_bounds(raw, &rec.camera_points, BOUND_QUANTILE);
+            fitted = apply_bounds(&fitted, &bounds)?;
+        }
+        return Ok(fitted);
+    }
     for _ in 0..LENGTH_ROUNDS {
         let mut rec = choose(&fitted)?;
         refine_with(
