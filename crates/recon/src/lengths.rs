@@ -16,6 +16,12 @@
 //! frames facing the camera most ([`BoneLengths::start_trunk_from_image`]). The refinement solves for them with the
 //! positions by a Schur complement on these few unknowns, so its
 //! time-banded structure stays.
+//!
+//! Opt-in instead (`ReconParams::length_bound_rounds`): each bone's
+//! length, each side its own, read off the clip's rays without choosing
+//! a limb's roots ([`bone_bounds`], Taylor 2000's bound under
+//! perspective), on a key triangle whose sides the 2D shows
+//! ([`sided_trunk_from_image`]).
 
 use crate::model::{j, BodyModel, RIGID_PAIRS};
 use crate::ReconError;
@@ -443,6 +449,73 @@ pub(crate) fn apply_bounds(model: &BodyModel, bounds: &[Option<f64>; 16]) -> Res
                 offsets[k] = model.offsets[k];
             }
         }
+    }
+    BodyModel::from_offsets(offsets)
+}
+
+/// `model` with each side's shoulder (from the chest) and hip (from the
+/// root) at the offsets the 2D shows where the body faces the camera most,
+/// each side its own: as [`BoneLengths::start_trunk_from_image`] (the
+/// frames of widest shoulders for their spine, the trunk taken as parallel
+/// to the image, median over them), in shares of the image's spine times
+/// `model`'s spine, each offset's depth kept. The key triangle is the
+/// scale every bound is read in and P3P holds it in every frame, so its
+/// shape must be the subject's: an isosceles one on the truth's other
+/// bones costs 102.8 / 72.7 / 80.2 mm PA-MPJPE on 131_01 / 131_03 / 01_01
+/// (exact 2D, no f) where the truth's gives 12.8 / 2.1 / 36.7 after the
+/// bounds (131_01's chest–shoulder sides are 0.191 and 0.177 m).
+/// `model` as it is when no frame shows the trunk.
+pub(crate) fn sided_trunk_from_image(
+    obs: &crate::observe::Observations,
+    model: &BodyModel,
+) -> Result<BodyModel> {
+    const SIDES: [(usize, usize); 4] = [
+        (j::L_SHOULDER, j::CHEST),
+        (j::R_SHOULDER, j::CHEST),
+        (j::L_HIP, j::ROOT),
+        (j::R_HIP, j::ROOT),
+    ];
+    // (frontal score, [across, up] of each of SIDES over the spine).
+    let mut frames: Vec<(f64, [[f64; 2]; 4])> = obs
+        .rays
+        .iter()
+        .filter_map(|r| {
+            let p = |k: usize| r[k].map(|x| x.truncate());
+            let (root, chest) = (p(j::ROOT)?, p(j::CHEST)?);
+            let spine = chest - root;
+            let len = spine.length();
+            if len.is_nan() || len <= 1e-9 {
+                return None;
+            }
+            let up = spine / len;
+            // The body's left, seen from the front, is the image's −x for
+            // an upright body: across points to the left shoulder.
+            let across = glam::DVec2::new(-up.y, up.x);
+            let width = (p(j::L_SHOULDER)? - p(j::R_SHOULDER)?).dot(across).abs();
+            let mut v = [[0.0; 2]; 4];
+            for (i, &(c, par)) in SIDES.iter().enumerate() {
+                let d = p(c)? - p(par)?;
+                v[i] = [d.dot(across).abs() / len, d.dot(up) / len];
+            }
+            Some((width / len, v))
+        })
+        .filter(|(s, v)| s.is_finite() && v.iter().flatten().all(|x| x.is_finite()))
+        .collect();
+    if frames.is_empty() {
+        return Ok(model.clone());
+    }
+    frames.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let take = ((frames.len() as f64 * FRONTAL_SHARE).ceil() as usize).clamp(1, frames.len());
+    let spine = model.bone[j::CHEST];
+    let mut offsets = model.offsets;
+    for (i, &(c, _)) in SIDES.iter().enumerate() {
+        let median = |a: usize| {
+            let mut v: Vec<f64> = frames[..take].iter().map(|f| f.1[i][a]).collect();
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+        offsets[c] = DVec3::new(sign * median(0) * spine, median(1) * spine, offsets[c].z);
     }
     BodyModel::from_offsets(offsets)
 }

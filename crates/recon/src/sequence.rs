@@ -39,7 +39,9 @@
 use crate::anatomy::violates;
 use crate::banded::BandSolver;
 use crate::key_depths::key_depths;
-use crate::lengths::{apply_bounds, bone_bounds, BoneLengths, BOUND_QUANTILE, LENGTH_GROUPS};
+use crate::lengths::{
+    apply_bounds, bone_bounds, sided_trunk_from_image, BoneLengths, BOUND_QUANTILE, LENGTH_GROUPS,
+};
 use crate::model::{j, BodyModel, KEY_JOINTS, RIGID_PAIRS};
 use crate::observe::{Observations, View};
 use crate::prior::{pose_features, Marginal, PosePrior, PRIOR_DIM, PRIOR_PREFIXES};
@@ -439,8 +441,12 @@ const LENGTH_ROUNDS: usize = 2;
 /// The subject's bone lengths from the clip: the trunk's shape started
 /// from the 2D of the frames facing the camera most, then
 /// `LENGTH_ROUNDS` times the clip lifted with the current model
-/// (`choose`) and refined with the lengths free. A clip of fewer than 3
-/// frames has no motion to tell proportions by: `model` as it is.
+/// (`choose`) and refined with the lengths free. With
+/// `length_bound_rounds` instead: each side's shoulders and hips from the
+/// 2D ([`sided_trunk_from_image`]), then that many times the clip lifted
+/// and each bone, each side its own, set to its bound
+/// ([`bone_bounds`], [`apply_bounds`]). A clip of fewer than 3 frames has
+/// no motion to tell proportions by: `model` as it is.
 fn fit_lengths(
     raw: &Observations,
     model: &BodyModel,
@@ -455,6 +461,7 @@ fn fit_lengths(
     lengths.start_trunk_from_image(raw);
     let mut fitted = lengths.model(&lengths.scale)?;
     if params.length_bound_rounds > 0 {
+        fitted = sided_trunk_from_image(raw, &fitted)?;
         for _ in 0..params.length_bound_rounds {
             let rec = choose(&fitted)?;
             let bounds = bone_bounds(raw, &rec.camera_points, BOUND_QUANTILE);
@@ -1845,6 +1852,87 @@ mod length_tests {
     }
 
     #[test]
+    fn bounds_on_a_lift_bring_limbs_two_percent_off_back() {
+        // 131_03 (exact 2D, whole) on its true skeleton with the thighs,
+        // upper arms and head 2 % long and the shanks and forearms 2 %
+        // short: one lift and its bounds put every limb bone back within
+        // 0.5 % of the truth's (measured 0.18 % at worst), where the lift
+        // on those lengths takes mirrors. The head stays upright and keeps
+        // its (wrong) length, unbounded.
+        let sc = scene(
+            &crate::synth::cmu_clip("131_03.bvh", 10_000),
+            4.0,
+            0.0,
+            50.0,
+        )
+        .expect("scene");
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let mut o = sc.model.offsets;
+        for (k, sign) in [
+            (j::L_KNEE, 1.0),
+            (j::R_KNEE, 1.0),
+            (j::L_ELBOW, 1.0),
+            (j::R_ELBOW, 1.0),
+            (j::HEAD, 1.0),
+            (j::L_ANKLE, -1.0),
+            (j::R_ANKLE, -1.0),
+            (j::L_WRIST, -1.0),
+            (j::R_WRIST, -1.0),
+        ] {
+            o[k] *= 1.0 + sign * 0.02;
+        }
+        let off = BodyModel::from_offsets(o).expect("model");
+        let lift = ReconParams {
+            rigid: false,
+            refine_iterations: 0,
+            ..ReconParams::default()
+        };
+        let rec = reconstruct_sequence(&obs, &sc.view, &off, &lift).expect("lift");
+        let b = bone_bounds(&obs, &rec.camera_points, BOUND_QUANTILE);
+        let fitted = apply_bounds(&off, &b).expect("model");
+        // The bounds are read in the key triangle's scale, the truth's.
+        let f = fitted.bone[j::L_SHOULDER] / sc.model.bone[j::L_SHOULDER];
+        for k in [
+            j::L_KNEE,
+            j::R_KNEE,
+            j::L_ANKLE,
+            j::R_ANKLE,
+            j::L_ELBOW,
+            j::R_ELBOW,
+            j::L_WRIST,
+            j::R_WRIST,
+        ] {
+            let r = fitted.bone[k] / f / sc.model.bone[k];
+            assert!((r - 1.0).abs() < 0.005, "bone {k}: {r:.4} of the truth's");
+        }
+    }
+
+    #[test]
+    fn the_image_shows_each_side_of_the_key_triangle() {
+        // 131_03's chest–shoulder sides are 0.191 and 0.177 m for a 0.333 m
+        // shoulder width: the frames facing the camera show each side's
+        // share within 1 % (measured 0.3 and 0.4 %), from the default
+        // skeleton's symmetric one.
+        let sc = scene(
+            &crate::synth::cmu_clip("131_03.bvh", 10_000),
+            4.0,
+            0.0,
+            50.0,
+        )
+        .expect("scene");
+        let obs = observations(&sc.track, None, &sc.view).expect("observations");
+        let m = sided_trunk_from_image(&obs, &default_model()).expect("model");
+        let (got, truth) = (m.key_sides(), sc.model.key_sides());
+        for side in [1, 2] {
+            let r = (got[side] / got[0]) / (truth[side] / truth[0]);
+            assert!(
+                (r - 1.0).abs() < 0.01,
+                "side {side}: {got:?} against {truth:?}"
+            );
+        }
+    }
+
+    #[test]
     fn rigid_partials_match_finite_differences() {
         let l = BoneLengths::new(&default_model()).expect("lengths");
         let at = l.scale;
@@ -1964,38 +2052,50 @@ mod length_tests {
         let sc = clip(30);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let start = default_model();
-        let params = ReconParams {
-            fit_lengths: true,
-            ..ReconParams::default()
-        };
-        // One frame: no motion to tell proportions by, the model as given.
-        let one = Observations {
-            rays: vec![obs.rays[0]],
-            pixels: vec![obs.pixels[0]],
-            weight: vec![obs.weight[0]],
-            ..obs.clone()
-        };
-        let rec = reconstruct_sequence(&one, &sc.view, &start, &params).expect("one frame");
-        assert_eq!(rec.fitted.as_ref(), Some(&start));
-        // Thirty identical frames: fitted, finite, within the bounds.
-        let still = Observations {
-            rays: vec![obs.rays[0]; 30],
-            pixels: vec![obs.pixels[0]; 30],
-            weight: vec![obs.weight[0]; 30],
-            ..obs.clone()
-        };
-        let rec = reconstruct_sequence(&still, &sc.view, &start, &params).expect("still clip");
-        let fitted = rec.fitted.expect("fitted");
-        let h = height(&start);
-        for k in 1..16 {
-            let b = fitted.bone[k];
-            assert!(
-                b.is_finite() && b < 0.4 * h,
-                "{}: {b}",
-                vbhas_motion::VBHAS16_JOINTS[k]
-            );
+        // The refinement with the lengths free, and the bounds.
+        for rounds in [0, 2] {
+            let params = ReconParams {
+                fit_lengths: true,
+                length_bound_rounds: rounds,
+                ..ReconParams::default()
+            };
+            // One frame: no motion to tell proportions by, the model as given.
+            let one = Observations {
+                rays: vec![obs.rays[0]],
+                pixels: vec![obs.pixels[0]],
+                weight: vec![obs.weight[0]],
+                ..obs.clone()
+            };
+            let rec = reconstruct_sequence(&one, &sc.view, &start, &params).expect("one frame");
+            assert_eq!(rec.fitted.as_ref(), Some(&start));
+            // Thirty identical frames: fitted, finite, within the bounds.
+            let still = Observations {
+                rays: vec![obs.rays[0]; 30],
+                pixels: vec![obs.pixels[0]; 30],
+                weight: vec![obs.weight[0]; 30],
+                ..obs.clone()
+            };
+            let rec = reconstruct_sequence(&still, &sc.view, &start, &params).expect("still clip");
+            let fitted = rec.fitted.expect("fitted");
+            let h = height(&start);
+            for k in 1..16 {
+                let b = fitted.bone[k];
+                assert!(
+                    b.is_finite() && b < 0.4 * h,
+                    "{}: {b}",
+                    vbhas_motion::VBHAS16_JOINTS[k]
+                );
+            }
+            if rounds > 0 {
+                // No bone turns, so none is bounded: the limbs stay the
+                // given skeleton's.
+                for k in [j::L_KNEE, j::L_ANKLE, j::L_ELBOW, j::R_WRIST, j::HEAD] {
+                    let (a, b) = (fitted.bone[k], start.bone[k]);
+                    assert!((a - b).abs() < 1e-9 * b, "{k}: {a} against {b}");
+                }
+            }
+            assert!(rec.camera_points.iter().flatten().all(|x| x.is_finite()));
         }
-        assert!(rec.camera_points.iter().flatten().all(|x| x.is_finite()));
     }
 
     #[test]

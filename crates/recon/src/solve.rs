@@ -117,15 +117,17 @@ pub struct ReconParams {
     /// and no focal length it gains 27–45 mm PA-MPJPE with 2 px noise on
     /// the CMU clips of `tools/recon_report.sh`; `crates/recon/README.md`).
     pub fit_lengths: bool,
-    /// With `fit_lengths`: take each bone's length, each side its own, from
-    /// the upper envelope of its parent's distance from its viewing ray
+    /// With `fit_lengths`: start each side's shoulders and hips from the
+    /// 2D, then take each bone's length, each side its own, from the upper
+    /// envelope of its parent's distance from its viewing ray
     /// (`crate::lengths::bone_bounds`: no root choice needed), on a lift
     /// of the clip, `length_bound_rounds` times, instead of the refinement
-    /// with the lengths free `[O]`: 0 (off). At 2 the proportions come back
-    /// 1.0–5.2 % off (mean per bone, exact 2D) against the refinement's
-    /// 6.2–19.4 %, but PA-MPJPE is worse on three of the four report clips
-    /// (exact 2D 109.6 / 84.2 / 99.7 / 107.9 mm against 89.2 / 77.4 / 73.5 /
-    /// 119.6) and on all four with noise, so it is opt-in
+    /// with the lengths free `[O]`: 0 (off). At 2, with the default
+    /// skeleton and no focal length, the proportions come back 1.1–3.3 %
+    /// off on three report clips against the refinement's 6.2–7.6 %
+    /// (86_01: 12.7 against 19.4), but PA-MPJPE moves both ways (exact 2D
+    /// 110.9 / 66.3 / 56.2 / 192.8 mm against 89.2 / 77.4 / 73.5 / 119.6;
+    /// 2 px noise worse on all four), so it is opt-in
     /// (`crates/recon/README.md`).
     pub length_bound_rounds: usize,
 }
