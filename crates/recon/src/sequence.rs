@@ -2101,31 +2101,36 @@ mod length_tests {
     #[test]
     fn the_fitted_skeleton_reproduces_the_points() {
         // The BVH that `vbhas recon` writes without --skeleton is fitted on
-        // the fitted lengths, which the rigid stage keeps exactly.
+        // the fitted lengths, which the rigid stage keeps exactly: those
+        // of the refinement with the lengths free and the bounds' (each
+        // side its own).
         let sc = clip(40);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let skeleton = vbhas16_skeleton(1.75, Unit::Cm).expect("skeleton");
         let start = BodyModel::from_skeleton(&skeleton).expect("model");
-        let params = ReconParams {
-            fit_lengths: true,
-            ..ReconParams::default()
-        };
-        let rec = reconstruct_sequence(&obs, &sc.view, &start, &params).expect("recon");
-        let fitted = rec.fitted.as_ref().expect("fitted");
-        assert_ne!(fitted.bone, start.bone);
-        let world = rec.world_points(&sc.view);
-        let motion = fit_vbhas16(
-            &fitted.apply_to(&skeleton).expect("skeleton"),
-            &world,
-            1.0 / 30.0,
-        )
-        .expect("fit");
-        let again = crate::synth::truth_of(&motion).expect("fk").1;
-        let gap = again
-            .iter()
-            .zip(&world)
-            .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| x.distance(*y)))
-            .fold(0.0, f64::max);
-        assert!(gap < 1e-3, "{gap} m");
+        for rounds in [0, 2] {
+            let params = ReconParams {
+                fit_lengths: true,
+                length_bound_rounds: rounds,
+                ..ReconParams::default()
+            };
+            let rec = reconstruct_sequence(&obs, &sc.view, &start, &params).expect("recon");
+            let fitted = rec.fitted.as_ref().expect("fitted");
+            assert_ne!(fitted.bone, start.bone);
+            let world = rec.world_points(&sc.view);
+            let motion = fit_vbhas16(
+                &fitted.apply_to(&skeleton).expect("skeleton"),
+                &world,
+                1.0 / 30.0,
+            )
+            .expect("fit");
+            let again = crate::synth::truth_of(&motion).expect("fk").1;
+            let gap = again
+                .iter()
+                .zip(&world)
+                .flat_map(|(a, b)| a.iter().zip(b).map(|(x, y)| x.distance(*y)))
+                .fold(0.0, f64::max);
+            assert!(gap < 1e-3, "rounds {rounds}: {gap} m");
+        }
     }
 }
