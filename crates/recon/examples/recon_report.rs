@@ -18,12 +18,14 @@
 //! Usage: `recon_report CLIP [--asf ASF] [--frames A:B] [--fps 30]
 //! [--distance 4] [--azimuth 0] [--hfov 50] [--accel M/S²] [--iterations N]
 //! [--rigid-iterations N] [--limit W] [--flip] [--prior W] [--rigid-cue]
-//! [--noise-only] [--cases 'PREFIX;..'] [--grid N] [--grid-span S]
-//! [--grid-sigma S]` (`--noise-only`: only the 2 px noise case with the true
-//! skeleton and camera, only the `sequence` solver, for slow options;
-//! `--cases`: only the cases whose label starts with one of these;
-//! `--grid`, `--grid-span`, `--grid-sigma`: `ReconParams::lift_grid` and
-//! its span and spread;
+//! [--noise-only] [--lengths-only] [--length-bounds N] [--cases 'PREFIX;..']
+//! [--grid N] [--grid-span S] [--grid-sigma S]` (`--noise-only`: only the
+//! 2 px noise case with the true skeleton and camera, only the `sequence`
+//! solver, for slow options; `--lengths-only`: only the `seq+len` rows and
+//! the ratios; `--length-bounds N`: `seq+len` takes its lengths from the
+//! bounds, `ReconParams::length_bound_rounds`; `--cases`: only the cases
+//! whose label starts with one of these; `--grid`, `--grid-span`,
+//! `--grid-sigma`: `ReconParams::lift_grid` and its span and spread;
 //! `--prior W`: the prior at weight W in the root choices too,
 //! `prior_lift`; `--rigid-cue`: the book solver's `rigid_cue`; `--hfov`:
 //! the scene camera's horizontal field of view, degrees, while the "no f"
@@ -89,6 +91,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     if args.iter().any(|a| a == "--rigid-cue") {
         params.rigid_cue = true;
+    }
+    if let Some(a) = get("--length-bounds") {
+        params.length_bound_rounds = a.parse()?;
     }
     if let Some(a) = get("--prior") {
         params.prior_weight = a.parse()?;
@@ -182,6 +187,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // `--cases 'a;b'`: only the cases whose label starts with one of these.
     let only: Option<Vec<String>> =
         get("--cases").map(|c| c.split(';').map(str::to_string).collect());
+    let lengths_only = args.iter().any(|a| a == "--lengths-only");
     let mut ratios = Vec::new();
     for (label, track, model, skeleton, view) in cases {
         if noise_only && !label.starts_with("2 px noise, true")
@@ -199,7 +205,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             (Solver::Sequence, "sequence", &params),
             (Solver::Sequence, "seq+len", &fit),
         ] {
-            if noise_only && name != "sequence" || !default_skel && name == "seq+len" {
+            if noise_only && name != "sequence"
+                || !default_skel && name == "seq+len"
+                || lengths_only && name != "seq+len"
+            {
                 continue;
             }
             let t0 = std::time::Instant::now();

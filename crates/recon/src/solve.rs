@@ -137,6 +137,19 @@ pub struct ReconParams {
     /// parent about the bone, as a share of the bone `[O]`: 0.1 (0.01 and
     /// 0.05 left more mirror runs with limbs 0.5 % off).
     pub lift_grid_sigma: f64,
+    /// With `fit_lengths`: start each side's shoulders and hips from the
+    /// 2D, then take each bone's length, each side its own, from the upper
+    /// envelope of its parent's distance from its viewing ray
+    /// (`crate::lengths::bone_bounds`: no root choice needed), on a lift
+    /// of the clip, `length_bound_rounds` times, instead of the refinement
+    /// with the lengths free `[O]`: 0 (off). At 2, with the default
+    /// skeleton and no focal length, the proportions come back 1.1–3.3 %
+    /// off on three report clips against the refinement's 6.2–7.6 %
+    /// (86_01: 12.7 against 19.4), but PA-MPJPE moves both ways (exact 2D
+    /// 110.9 / 66.3 / 56.2 / 192.8 mm against 89.2 / 77.4 / 73.5 / 119.6;
+    /// 2 px noise worse on all four), so it is opt-in
+    /// (`crates/recon/README.md`).
+    pub length_bound_rounds: usize,
 }
 
 impl Default for ReconParams {
@@ -164,6 +177,7 @@ impl Default for ReconParams {
             lift_grid: 0,
             lift_grid_span: 0.3,
             lift_grid_sigma: 0.1,
+            length_bound_rounds: 0,
         }
     }
 }
