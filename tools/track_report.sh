@@ -10,10 +10,13 @@
 #   cargo build --release -p vbhas-cli && tools/track_report.sh
 #   VBHAS=path/to/vbhas OUT=/tmp/r tools/track_report.sh 131_01   # one clip
 #   TRACK_ARGS="--params p.json" tools/track_report.sh             # other settings
+#   JITTER=8 tools/track_report.sh        # another label jitter seed (default 7)
+#   REUSE=1 tools/track_report.sh         # keep the renders already under $OUT
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 VBHAS="${VBHAS:-${CARGO_TARGET_DIR:-$ROOT/target}/release/vbhas}"
 OUT="${OUT:-/tmp/track-report}"
+JITTER="${JITTER:-7}"
 FX="$ROOT/fixtures"
 mkdir -p "$OUT"
 
@@ -49,19 +52,23 @@ for spec in "${CLIPS[@]}"; do
   IFS='|' read -r name motion extra frames eye <<<"$spec"
   if [[ $# -gt 0 && " $* " != *" $name "* ]]; then continue; fi
   d="$OUT/$name"
-  rm -rf "$d" && mkdir -p "$d"
-  if [[ -n "$extra" ]]; then # AMC + ASF: one BVH for camera and render alike
+  # Rendering is most of the report's time; REUSE=1 tracks a render already
+  # there again (`vbhas render` puts its folder in place only when done).
+  if [[ "${REUSE:-0}" != 1 || ! -f "$d/frames/truth.track2d.json" ]]; then
+    rm -rf "$d" && mkdir -p "$d"
+    if [[ -n "$extra" ]]; then # AMC + ASF: one BVH for camera and render alike
+      # shellcheck disable=SC2086
+      "$VBHAS" -q convert "$motion" $extra -o "$d/motion.bvh"
+      motion="$d/motion.bvh" extra=""
+    fi
     # shellcheck disable=SC2086
-    "$VBHAS" -q convert "$motion" $extra -o "$d/motion.bvh"
-    motion="$d/motion.bvh" extra=""
+    "$VBHAS" -q camera --fov-deg 50 --size 640x480 --eye "0,1.3,$eye" --look-at 0,1.1,0 \
+      --follow root "$motion" $extra -o "$d/cam.json"
+    # shellcheck disable=SC2086
+    "$VBHAS" -q render "$motion" $extra --camera "$d/cam.json" --out "$d/frames" --fps 30 \
+      --frames "$frames" --look natural --background clutter --noise 2 --seed 1
   fi
-  # shellcheck disable=SC2086
-  "$VBHAS" -q camera --fov-deg 50 --size 640x480 --eye "0,1.3,$eye" --look-at 0,1.1,0 \
-    --follow root "$motion" $extra -o "$d/cam.json"
-  # shellcheck disable=SC2086
-  "$VBHAS" -q render "$motion" $extra --camera "$d/cam.json" --out "$d/frames" --fps 30 \
-    --frames "$frames" --look natural --background clutter --noise 2 --seed 1
-  jitter "$d/frames/truth.track2d.json" "$d/labels.json" 7
+  jitter "$d/frames/truth.track2d.json" "$d/labels.json" "$JITTER"
   # The first frame of a range is its own frame 0 in the folder.
   python3 - "$d/labels.json" <<'PY'
 import json, sys

@@ -126,6 +126,10 @@ pub fn bone_lengths_of(skeleton: &vbhas_motion::Skeleton) -> Result<[f64; 15]> {
     Ok(out)
 }
 
+/// Most candidates of an upper limb block the chain search keeps: each
+/// costs a search of the block below.
+const MAX_CHAIN_K: usize = 16;
+
 /// How much longer than its bone's scaled length a block may be: labels
 /// off by 2 px and the head height's jitter [O].
 const CAP_MARGIN: f64 = 0.1;
@@ -303,6 +307,25 @@ pub struct TrackParams {
     pub flow_radius: usize,
     /// Pyramid levels of the flow (1: full resolution only).
     pub flow_levels: usize,
+    /// The chain search of each limb \[O\] (pictorial structures on a
+    /// chain of two blocks): the upper arm's (thigh's) `chain_k` best
+    /// distinct candidates are kept, the forearm (shank) is searched from
+    /// each one's distal joint, and the pair of least summed cost (`D` and
+    /// the priors of both blocks) is taken, so that an elbow or a knee is
+    /// judged by whether a forearm or a shank hangs from it. 0 or 1: each
+    /// block alone, greedily, as the book does.
+    pub chain_k: usize,
+    /// The chain search's candidates of the upper block are distinct: their
+    /// distal joints lie at least this far apart, px.
+    pub chain_min_px: f64,
+    /// The length range's reach \[O\]: a trunk or limb block's range always
+    /// reaches up to `length_reach` times its bone's longest plausible
+    /// projection now (its seed-scale bound of [`seed_caps`] rescaled by
+    /// the body's size against the seed's: the larger of the trunk's
+    /// neck-to-root length and the head's depth), however far the block
+    /// has shrunk; 0: the range is the last length's `δm` (and the seed
+    /// length's, `seed_length_search`) only.
+    pub length_reach: f64,
 }
 
 impl Default for TrackParams {
@@ -354,6 +377,9 @@ impl Default for TrackParams {
             flow_limbs_only: true,
             flow_radius: 4,
             flow_levels: 3,
+            chain_k: 0,
+            chain_min_px: 5.0,
+            length_reach: 0.0,
         }
     }
 }
@@ -416,6 +442,8 @@ impl TrackParams {
             ("flow_weight", self.flow_weight),
             ("flow_fb_px", self.flow_fb_px),
             ("flow_max_residual", self.flow_max_residual),
+            ("chain_min_px", self.chain_min_px),
+            ("length_reach", self.length_reach),
             ("head_radius_px[0]", self.head_radius_px[0]),
             ("similarity.w1", self.similarity.w1),
             ("similarity.w2", self.similarity.w2),
@@ -449,6 +477,12 @@ impl TrackParams {
                 "parameters flow_tol must be positive, flow_levels at least 1 and \
                  flow_fractions 1 to 4 values, each in (0, 1.5]",
             ));
+        }
+        if self.chain_k > MAX_CHAIN_K {
+            return Err(TrackError::invalid(format!(
+                "parameter chain_k must be at most {MAX_CHAIN_K}, found {}",
+                self.chain_k
+            )));
         }
         if self.background_weight > 0.0 && self.background_frames < 3 {
             return Err(TrackError::invalid(
@@ -851,6 +885,8 @@ struct State {
     caps: [f64; 15],
     /// The head block's length on the seed frame.
     head_m0: f64,
+    /// The trunk's neck-to-root length on the seed frame.
+    trunk0: f64,
     kalman: HeadKalman,
     head_lost: bool,
     /// Per bone: whether the background cue applies ([`State::new`]).
@@ -867,6 +903,10 @@ struct Ctx<'a> {
     /// The last frame's and this frame's pyramids, with the motion cue.
     flow: Option<(&'a Pyramid, &'a Pyramid)>,
 }
+
+/// A scored candidate: the candidate, its score and its cost (`D` and
+/// what the priors and cues add).
+type Match = (Cand, Score, f64);
 
 /// A candidate (angle, length) of an anchored block.
 #[derive(Debug, Clone, Copy)]
@@ -975,10 +1015,10 @@ impl Ctx<'_> {
         penalty: &Penalty,
         below: f64,
         coarsen: usize,
-    ) -> Option<(Cand, Score, f64)> {
+    ) -> Option<Match> {
         let bound = BestCost::new(below);
         let scores = self.score_all(model, aspect, cands, penalty, &bound, coarsen);
-        let mut best: Option<(Cand, Score, f64)> = None;
+        let mut best: Option<Match> = None;
         for (c, s) in cands.iter().zip(scores) {
             let Some((s, k)) = s else { continue };
             if s.valid < self.params.min_valid_fraction || !s.d.is_finite() {
@@ -1020,29 +1060,94 @@ impl Ctx<'_> {
         g.cands(c0.anchor, &ks, &is)
     }
 
-    /// Coarse-to-fine search of angle and length at a fixed anchor.
+    /// Coarse-to-fine search of angle and length at a fixed anchor: the
+    /// best candidate, its score and its cost, if that costs less than
+    /// `below` (the coarse pass is not bounded: its costs are not the full
+    /// resolution's).
     fn search_anchored(
         &self,
         model: &Model,
         aspect: f64,
         anchor: DVec2,
         g: &Grid,
-    ) -> Option<(Cand, Score)> {
+        below: f64,
+    ) -> Option<Match> {
         let pen = &g.penalty;
         let coarse = self.coarse_grid(anchor, g);
         if !self.coarse_to_fine() {
-            return self
-                .best(model, aspect, &coarse, pen, f64::INFINITY, 1)
-                .map(|(c, s, _)| (c, s));
+            return self.best(model, aspect, &coarse, pen, below, 1);
         }
         let k = self.params.coarse_cell_px;
-        let (c0, s0, _) = self.best(model, aspect, &coarse, pen, f64::INFINITY, k)?;
+        let (c0, s0, k0) = self.best(model, aspect, &coarse, pen, f64::INFINITY, k)?;
         // The fine grid holds the coarse winner, scored again at full
         // resolution with its neighbours.
         let fine = self.fine_grid(&c0, g);
-        let full = self.best(model, aspect, &fine, pen, f64::INFINITY, 1);
-        full.map(|(c, s, _)| (c, s))
-            .or_else(|| (k == 1).then_some((c0, s0)))
+        self.best(model, aspect, &fine, pen, below, 1)
+            .or_else(|| (k == 1 && k0 < below).then_some((c0, s0, k0)))
+    }
+
+    /// The chain search's candidates of an upper limb block at `anchor`
+    /// (`TrackParams::chain_k`): the coarse grid scored in full (no early
+    /// termination, which would leave all but the best unscored), then, in
+    /// order of cost, each candidate whose distal joint lies `chain_min_px`
+    /// from those taken, up to `chain_k`, each refined at full resolution
+    /// on its fine grid; returned cheapest first.
+    fn top_candidates(&self, model: &Model, aspect: f64, anchor: DVec2, g: &Grid) -> Vec<Match> {
+        let p = self.params;
+        let coarse = self.coarse_grid(anchor, g);
+        let k = if self.coarse_to_fine() {
+            p.coarse_cell_px
+        } else {
+            1
+        };
+        let scores = self.score_all(
+            model,
+            aspect,
+            &coarse,
+            &g.penalty,
+            &BestCost::unbounded(),
+            k,
+        );
+        let mut ranked: Vec<Match> = coarse
+            .iter()
+            .zip(scores)
+            .filter_map(|(c, s)| {
+                let (s, cost) = s?;
+                (s.valid >= p.min_valid_fraction && s.d.is_finite()).then_some((*c, s, cost))
+            })
+            .collect();
+        ranked.sort_by(|a, b| a.2.total_cmp(&b.2));
+        let mut picked: Vec<Match> = Vec::with_capacity(p.chain_k);
+        for r in ranked {
+            if picked.len() == p.chain_k {
+                break;
+            }
+            let distal = r.0.distal();
+            if picked
+                .iter()
+                .all(|q| q.0.distal().distance(distal) >= p.chain_min_px)
+            {
+                picked.push(r);
+            }
+        }
+        if !self.coarse_to_fine() {
+            return picked;
+        }
+        let mut refined: Vec<Match> = picked
+            .iter()
+            .filter_map(|(c0, ..)| {
+                self.best(
+                    model,
+                    aspect,
+                    &self.fine_grid(c0, g),
+                    &g.penalty,
+                    f64::INFINITY,
+                    1,
+                )
+            })
+            .collect();
+        refined.sort_by(|a, b| a.2.total_cmp(&b.2));
+        refined
     }
 
     /// Whether searches go coarse-to-fine (not every candidate scanned).
@@ -1146,12 +1251,18 @@ const BOUND_SLACK: f64 = 1e-9;
 
 /// The lowest cost found so far by a parallel search, shared by its
 /// workers. Costs are non-negative (or +∞), and the bits of non-negative
-/// f64s order as their values, so an atomic minimum of the bits keeps it.
-struct BestCost(AtomicU64);
+/// f64s order as their values, so an atomic minimum of the bits keeps it;
+/// the flag says whether offers lower it.
+struct BestCost(AtomicU64, bool);
 
 impl BestCost {
     fn new(v: f64) -> BestCost {
-        BestCost(AtomicU64::new(v.max(0.0).to_bits()))
+        BestCost(AtomicU64::new(v.max(0.0).to_bits()), true)
+    }
+
+    /// A bound that stays at +∞: every candidate is scored in full.
+    fn unbounded() -> BestCost {
+        BestCost(AtomicU64::new(f64::INFINITY.to_bits()), false)
     }
 
     fn get(&self) -> f64 {
@@ -1159,7 +1270,7 @@ impl BestCost {
     }
 
     fn offer(&self, v: f64) {
-        if v >= 0.0 {
+        if self.1 && v >= 0.0 {
             self.0.fetch_min(v.to_bits(), Ordering::Relaxed);
         }
     }
@@ -1327,6 +1438,7 @@ impl State {
         let state = State {
             caps,
             head_m0: (p[NECK] - p[HEAD]).length().max(params.min_m_px),
+            trunk0: (p[NECK] - p[ROOT]).length().max(params.min_m_px),
             bones,
             kalman: HeadKalman::new(p[HEAD], &params.kalman),
             head_lost: false,
@@ -1458,67 +1570,215 @@ impl State {
             // and hang from joints placed before them: both are searched,
             // then judged as a pair.
             let twin = (b + 1 < BONES.len() && is_left_of(b, b + 1)).then_some(b + 1);
-            let mut found = vec![self.find(&ctx, b, &joints, fixes, depth)];
+            let scale = self.body_scale(&joints, depth, params);
+            let at = Where {
+                depth,
+                scale,
+                fixes,
+            };
+            // With the chain search, an upper limb pair and the pair
+            // below it (the next two bones) are searched as two chains.
+            let chain = twin.filter(|_| params.chain_k > 1).and_then(|r| {
+                let (cl, cr) = (child_limb(b)?, child_limb(r)?);
+                (cl == b + 2 && cr == r + 2).then_some((r, cl, cr))
+            });
+            if let Some((r, cl, cr)) = chain {
+                let (ul, ll) = self.find_chain(&ctx, b, cl, &joints, &at);
+                let (ur, lr) = self.find_chain(&ctx, r, cr, &joints, &at);
+                let mut uppers = vec![ul, ur];
+                if params.twin_merge > 0.0 {
+                    self.guard_twins(&ctx, [b, r], &mut uppers);
+                }
+                // An upper block the guard held no longer carries the
+                // lower block chosen with it: that one is searched again
+                // from where the upper block is held.
+                let lowers: Vec<Option<Found>> = [ll, lr]
+                    .into_iter()
+                    .zip(&uppers)
+                    .map(|(l, u)| l.filter(|_| !matches!(u, Found::Block { how: How::Held, .. })))
+                    .collect();
+                self.place(b, uppers, &ctx, &at, &mut joints, &mut records);
+                let mut found: Vec<Found> = lowers
+                    .into_iter()
+                    .zip([cl, cr])
+                    .map(|(l, c)| l.unwrap_or_else(|| self.find(&ctx, c, &joints, &at)))
+                    .collect();
+                if params.twin_merge > 0.0 {
+                    self.guard_twins(&ctx, [cl, cr], &mut found);
+                }
+                self.place(cl, found, &ctx, &at, &mut joints, &mut records);
+                b += 4;
+                continue;
+            }
+            let mut found = vec![self.find(&ctx, b, &joints, &at)];
             if let Some(r) = twin {
-                found.push(self.find(&ctx, r, &joints, fixes, depth));
+                found.push(self.find(&ctx, r, &joints, &at));
                 if params.twin_merge > 0.0 {
                     self.guard_twins(&ctx, [b, r], &mut found);
                 }
             }
-            for (k, f) in found.into_iter().enumerate() {
-                let bone = b + k;
-                let distal = BONES[bone].distal;
-                match f {
-                    Found::Lost => {
-                        joints[distal] = fixes.get(&distal).copied();
-                        records.push(self.lost(bone));
-                    }
-                    Found::Block { block, d, how, .. } => {
-                        let fix = fixes.get(&distal).filter(|_| how == How::Fixed);
-                        joints[distal] = Some(fix.copied().unwrap_or(block.distal()));
-                        records.push(self.accept(bone, block, d, how, frame, params));
-                        // A block hung from a corrected joint starts again
-                        // from this frame too: the user saw it and left it
-                        // as it is (unless the twin guard held it, as it
-                        // took the other limb).
-                        if how == How::Searched && fixes.contains_key(&BONES[bone].anchor) {
-                            self.bones[bone].reanchor(frame, depth, params);
-                        }
-                    }
-                }
-            }
-            b += if twin.is_some() { 2 } else { 1 };
+            b += found.len();
+            self.place(b - found.len(), found, &ctx, &at, &mut joints, &mut records);
         }
         self.prev = pyramid.or(prev);
         (joints, records)
     }
 
+    /// Records the blocks `found` of bones `first, first + 1, …` and puts
+    /// their distal joints in `joints`.
+    fn place(
+        &mut self,
+        first: usize,
+        found: Vec<Found>,
+        ctx: &Ctx,
+        at: &Where,
+        joints: &mut [Option<DVec2>],
+        records: &mut Vec<BlockRecord>,
+    ) {
+        let (frame, params, fixes) = (ctx.frame, ctx.params, at.fixes);
+        for (k, f) in found.into_iter().enumerate() {
+            let bone = first + k;
+            let distal = BONES[bone].distal;
+            match f {
+                Found::Lost => {
+                    joints[distal] = fixes.get(&distal).copied();
+                    records.push(self.lost(bone));
+                }
+                Found::Block { block, d, how, .. } => {
+                    let fix = fixes.get(&distal).filter(|_| how == How::Fixed);
+                    joints[distal] = Some(fix.copied().unwrap_or(block.distal()));
+                    records.push(self.accept(bone, block, d, how, frame, params));
+                    // A block hung from a corrected joint starts again
+                    // from this frame too: the user saw it and left it
+                    // as it is (unless the twin guard held it, as it
+                    // took the other limb).
+                    if how == How::Searched && fixes.contains_key(&BONES[bone].anchor) {
+                        self.bones[bone].reanchor(frame, at.depth, params);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The body's size now against the seed's: the larger of the trunk's
+    /// neck-to-root length (when both are placed) and the head's depth,
+    /// within `head_scale`. A trunk bent towards the camera is shortened,
+    /// a head block may lag the subject's approach: the larger is the
+    /// nearer to the body's true scale.
+    fn body_scale(&self, joints: &[Option<DVec2>], depth: f64, params: &TrackParams) -> f64 {
+        let trunk = match (joints[NECK], joints[ROOT]) {
+            (Some(n), Some(r)) => n.distance(r) / self.trunk0,
+            _ => 0.0,
+        };
+        let [lo, hi] = params.head_scale;
+        trunk.max(depth).clamp(lo, hi)
+    }
+
     /// The search of trunk or limb block `b` from its parent's joint in
     /// `joints` (or the user's block, on a corrected frame).
-    fn find(
-        &self,
-        ctx: &Ctx,
-        b: usize,
-        joints: &[Option<DVec2>],
-        fixes: &HashMap<usize, DVec2>,
-        depth: f64,
-    ) -> Found {
-        let params = ctx.params;
+    fn find(&self, ctx: &Ctx, b: usize, joints: &[Option<DVec2>], at: &Where) -> Found {
         let bone = &BONES[b];
         let Some(anchor) = joints[bone.anchor] else {
             return Found::Lost;
         };
+        let plan = self.plan(ctx, b, anchor, &self.guess(ctx, b), at);
+        if let Some(f) = at.fixes.get(&bone.distal).copied() {
+            let st = &self.bones[b];
+            let block = fixed_block(anchor, f, st.aspect, ctx.params);
+            let d = ctx.score(&st.model, &block).d;
+            return Found::Block {
+                block,
+                d,
+                how: How::Fixed,
+                predicted: plan.predicted,
+            };
+        }
+        let r = self.search_plan(ctx, b, &plan, f64::INFINITY);
+        self.found(b, &plan, r)
+    }
+
+    /// The chain search of upper limb block `u` and the block `c` hung
+    /// from it (`TrackParams::chain_k`): of `u`'s distinct best candidates,
+    /// the one whose cost plus the cost of `c`'s best match from its distal
+    /// joint is least, with that match (`None`: `c` is to be searched
+    /// from the `u` placed, as on a corrected frame or with no match of
+    /// `c` from any candidate). A candidate of `u` is not searched further
+    /// once its own cost reaches the best sum, and `c`'s search from it
+    /// stops at the best sum less its cost.
+    fn find_chain(
+        &self,
+        ctx: &Ctx,
+        u: usize,
+        c: usize,
+        joints: &[Option<DVec2>],
+        at: &Where,
+    ) -> (Found, Option<Found>) {
+        let (upper, lower) = (&BONES[u], &BONES[c]);
+        let anchor = match joints[upper.anchor] {
+            Some(a)
+                if !at.fixes.contains_key(&upper.distal)
+                    && !at.fixes.contains_key(&lower.distal) =>
+            {
+                a
+            }
+            _ => return (self.find(ctx, u, joints, at), None),
+        };
+        let pu = self.plan(ctx, u, anchor, &self.guess(ctx, u), at);
+        let su = &self.bones[u];
+        let tops = ctx.top_candidates(&su.model, su.aspect, anchor, &pu.grid);
+        let Some(&first) = tops.first() else {
+            return (self.find(ctx, u, joints, at), None);
+        };
+        let gc = self.guess(ctx, c);
+        let mut best: Option<(Match, Plan, Match)> = None;
+        let mut bound = f64::INFINITY;
+        for t in tops {
+            // Sorted by cost, and a lower block costs at least 0.
+            if t.2 >= bound {
+                break;
+            }
+            let pc = self.plan(ctx, c, t.0.distal(), &gc, at);
+            if let Some(l) = self.search_plan(ctx, c, &pc, bound - t.2) {
+                if t.2 + l.2 < bound {
+                    bound = t.2 + l.2;
+                    best = Some((t, pc, l));
+                }
+            }
+        }
+        match best {
+            Some((t, pc, l)) => (
+                self.found(u, &pu, Some(t)),
+                Some(self.found(c, &pc, Some(l))),
+            ),
+            None => (self.found(u, &pu, Some(first)), None),
+        }
+    }
+
+    /// What block `b`'s search knows before its anchor is placed.
+    fn guess(&self, ctx: &Ctx, b: usize) -> Guess {
+        let params = ctx.params;
         let st = &self.bones[b];
-        let mut theta_hat = predict_angle(st.block.theta, st.prev_theta, params.limb_predictor);
         // Limbs only by default: on the trunk's blocks the cue lowered
         // PCK@10 on 131_03 (README, Tried).
-        let flowed = if bone.kind == BoneKind::Limb || !params.flow_limbs_only {
+        let flowed = if BONES[b].kind == BoneKind::Limb || !params.flow_limbs_only {
             ctx.flowed(&st.block)
         } else {
             Vec::new()
         };
+        Guess {
+            theta_hat: predict_angle(st.block.theta, st.prev_theta, params.limb_predictor),
+            flowed,
+        }
+    }
+
+    /// Block `b`'s search from `anchor`: its ranges and costs.
+    fn plan(&self, ctx: &Ctx, b: usize, anchor: DVec2, guess: &Guess, at: &Where) -> Plan {
+        let params = ctx.params;
+        let bone = &BONES[b];
+        let st = &self.bones[b];
+        let mut theta_hat = guess.theta_hat;
         if params.flow_predict {
-            if let Some(t) = flow_angle(anchor, &flowed) {
+            if let Some(t) = flow_angle(anchor, &guess.flowed) {
                 theta_hat = t;
             }
         }
@@ -1528,16 +1788,6 @@ impl State {
             n: st.block.m * st.aspect,
             theta: theta_hat,
         };
-        if let Some(f) = fixes.get(&bone.distal).copied() {
-            let block = fixed_block(anchor, f, st.aspect, params);
-            let d = ctx.score(&st.model, &block).d;
-            return Found::Block {
-                block,
-                d,
-                how: How::Fixed,
-                predicted,
-            };
-        }
         let half = match bone.kind {
             BoneKind::Limb => params.limb_dtheta_deg,
             _ => params.torso_dtheta_deg,
@@ -1548,12 +1798,12 @@ impl State {
         // head block that lags the subject's approach (131_03) would
         // otherwise clamp true limbs.
         let cap = if self.caps[b] > 0.0 {
-            let at = if params.bone_lengths.is_some() {
-                depth
+            let scale = if params.bone_lengths.is_some() {
+                at.depth
             } else {
                 params.head_scale[1]
             };
-            (self.caps[b] * at).max(params.min_m_px)
+            (self.caps[b] * scale).max(params.min_m_px)
         } else {
             f64::INFINITY
         };
@@ -1564,9 +1814,18 @@ impl State {
             )
         };
         let mut range = range_of(params.dm_frac);
-        let m_seed = (st.seed_m * depth).clamp(params.min_m_px, cap);
+        let m_seed = (st.seed_m * at.depth).clamp(params.min_m_px, cap);
         if params.seed_length_search {
             range = (range.0.min(m_seed), range.1.max(m_seed));
+        }
+        if params.length_reach > 0.0 && bone.kind == BoneKind::Limb && self.caps[b] > 0.0 {
+            // However far the block has shrunk, its seed length at the
+            // body's present size, and a margin, stay in reach (never past
+            // the bone's longest projection at that size).
+            let top = (st.seed_m * at.scale * (1.0 + params.length_reach))
+                .min(self.caps[b] * at.scale)
+                .clamp(params.min_m_px, cap);
+            range.1 = range.1.max(top);
         }
         let mut grid = Grid::new(params, theta_hat, half, m1, range);
         grid.penalty.prior = params.angle_prior;
@@ -1575,37 +1834,57 @@ impl State {
         if self.background[b] {
             grid.penalty.background = params.background_weight;
         }
-        grid.penalty.set_flow(params, &flowed);
-        let mut found = ctx.search_anchored(&st.model, st.aspect, anchor, &grid);
+        grid.penalty.set_flow(params, &guess.flowed);
+        Plan {
+            anchor,
+            grid,
+            predicted,
+            wide: Grid::new(
+                params,
+                theta_hat,
+                params.recover_dtheta_deg.max(half),
+                m1,
+                range_of(2.0 * params.dm_frac),
+            ),
+            half,
+        }
+    }
+
+    /// The best match of block `b` on `plan` that costs less than `below`,
+    /// with its score and cost.
+    fn search_plan(&self, ctx: &Ctx, b: usize, plan: &Plan, below: f64) -> Option<Match> {
+        let params = ctx.params;
+        let st = &self.bones[b];
+        let mut found = ctx.search_anchored(&st.model, st.aspect, plan.anchor, &plan.grid, below);
         // A bad match may be a limb that moved past the predicted
         // range ("sudden large limb deformation", §2.1.5): look again
         // over a wider fan before calling it low [O].
         let limit = d_ref(&st.history, params.d_ref_floor).map(|r| params.kappa * r);
         let bad = match (found, limit) {
-            (Some((_, s)), Some(l)) => s.d > l,
+            (Some((_, s, _)), Some(l)) => s.d > l,
             (None, _) => true,
             _ => false,
         };
-        if bad && params.recover_dtheta_deg > half {
-            let wide = Grid::new(
-                params,
-                theta_hat,
-                params.recover_dtheta_deg,
-                m1,
-                range_of(2.0 * params.dm_frac),
-            );
-            if let Some((c, s)) = ctx.search_anchored(&st.model, st.aspect, anchor, &wide) {
-                if found.is_none_or(|(_, f)| s.d < f.d) {
-                    found = Some((c, s));
+        if bad && params.recover_dtheta_deg > plan.half {
+            if let Some(w) =
+                ctx.search_anchored(&st.model, st.aspect, plan.anchor, &plan.wide, below)
+            {
+                if found.is_none_or(|(_, f, _)| w.1.d < f.d) {
+                    found = Some(w);
                 }
             }
         }
-        match found {
-            Some((c, s)) => Found::Block {
-                block: c.block(st.aspect),
+        found
+    }
+
+    /// What a search on `plan` gives block `b`.
+    fn found(&self, b: usize, plan: &Plan, r: Option<Match>) -> Found {
+        match r {
+            Some((c, s, _)) => Found::Block {
+                block: c.block(self.bones[b].aspect),
                 d: s.d,
                 how: How::Searched,
-                predicted,
+                predicted: plan.predicted,
             },
             None => Found::Lost,
         }
@@ -1668,8 +1947,8 @@ impl State {
                 Some((block, ctx.score(&st.model, &block).d, true))
             }
             (Some(h), None) => ctx
-                .search_anchored(&st.model, st.aspect, h, &grid)
-                .map(|(c, s)| (c.block(st.aspect), s.d, true)),
+                .search_anchored(&st.model, st.aspect, h, &grid, f64::INFINITY)
+                .map(|(c, s, _)| (c.block(st.aspect), s.d, true)),
             (None, _) => ctx
                 .search_head(&st.model, st.aspect, predicted, &grid, &self.kalman)
                 .map(|(c, s)| {
@@ -1700,6 +1979,46 @@ impl State {
             params,
         )
     }
+}
+
+/// Where in the frame the trunk and limb searches stand: the subject's
+/// depth from the head block ([`State::depth`]), the body's scale
+/// ([`State::body_scale`]) and the user's joints.
+struct Where<'a> {
+    depth: f64,
+    scale: f64,
+    fixes: &'a HashMap<usize, DVec2>,
+}
+
+/// What a trunk or limb block's search knows before its anchor is placed:
+/// the predicted angle and the motion cue's flowed points.
+struct Guess {
+    theta_hat: f64,
+    flowed: Vec<(f64, DVec2)>,
+}
+
+/// One trunk or limb block's search from one anchor.
+struct Plan {
+    anchor: DVec2,
+    grid: Grid,
+    /// The block at the predicted angle and the last length.
+    predicted: Block,
+    /// The recovery's grid (`TrackParams::recover_dtheta_deg`).
+    wide: Grid,
+    /// The angle half-range, degrees.
+    half: f64,
+}
+
+/// The limb bone hung from limb bone `b`'s distal joint (an upper arm's
+/// forearm, a thigh's shank), if any.
+fn child_limb(b: usize) -> Option<usize> {
+    (BONES[b].kind == BoneKind::Limb)
+        .then(|| {
+            BONES
+                .iter()
+                .position(|c| c.kind == BoneKind::Limb && c.anchor == BONES[b].distal)
+        })
+        .flatten()
 }
 
 /// How a block of a frame was placed.
@@ -1845,7 +2164,7 @@ impl Ctx<'_> {
             let mut out = Vec::with_capacity(offsets.len());
             let mut at = 0;
             for cands in &per {
-                let mut best: (f64, Option<(Cand, Score, f64)>) = (f64::NEG_INFINITY, None);
+                let mut best: (f64, Option<Match>) = (f64::NEG_INFINITY, None);
                 for (c, s) in cands.iter().zip(&scores[at..at + cands.len()]) {
                     let Some((s, k)) = s else { continue };
                     if s.valid >= p.min_valid_fraction && s.d.is_finite() && -k > best.0 {
@@ -1887,6 +2206,11 @@ impl Ctx<'_> {
 }
 
 impl Cand {
+    /// Where the candidate puts its distal joint.
+    fn distal(&self) -> DVec2 {
+        self.block(0.0).distal()
+    }
+
     fn block(&self, aspect: f64) -> Block {
         Block {
             anchor: self.anchor,
