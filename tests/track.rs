@@ -150,7 +150,11 @@ fn short_clip_meets_the_accuracy_targets() {
 /// The issue's targets do not hold this far yet. Corrections stick: the
 /// oracle user of `tools/track_corrections.py` brings the clip to PCK@10
 /// ≥ 99 % with 40 corrections (18 rounds) now that a correction re-anchors
-/// every block it touches; before, 47 (21 rounds).
+/// every block it touches; before, 47 (21 rounds). The chain search of
+/// the limbs (`chain_k` 4: an elbow or knee judged with the forearm or
+/// shank hung from it) halves the swaps and lowers the mean (3.73 px,
+/// PCK@10 0.931, 20 swaps, against 4.19 px, 0.909, 38 for the greedy
+/// blocks).
 #[test]
 fn seventy_five_frames_keep_the_limbs() {
     let dir = scratch();
@@ -168,6 +172,18 @@ fn seventy_five_frames_keep_the_limbs() {
     assert!(mean <= 5.0, "mean {mean:.2} px");
     assert!(s.pck10 >= 0.87, "PCK@10 {:.3}", s.pck10);
     assert_eq!(r.lost_frames, 0);
+    let p = write(&dir.path().join("chain.json"), r#"{"chain_k": 4}"#.into());
+    let chained = dir.path().join("chain.track2d.json");
+    track(&frames, &l, &chained, &["--params", p.to_str().unwrap()]).success();
+    let c = eval_visible(&truth, &read_track(&chained));
+    let cmean = c.summary.mean_px.unwrap();
+    assert!(
+        cmean <= 4.0 && cmean < mean && c.summary.swaps * 3 <= s.swaps * 2,
+        "chain search: mean {cmean:.2} px, {} swaps; greedy {mean:.2} px, {} swaps",
+        c.summary.swaps,
+        s.swaps
+    );
+    assert!(c.summary.pck10 >= s.pck10, "PCK@10 {:.3}", c.summary.pck10);
     let (fixes, pck10) = oracle_corrections(&frames, &l, &truth, dir.path(), 25);
     assert!(
         pck10 >= 0.99 && fixes <= 44,
