@@ -152,8 +152,8 @@ fn short_clip_meets_the_accuracy_targets() {
 /// ≥ 99 % with 40 corrections (18 rounds) now that a correction re-anchors
 /// every block it touches; before, 47 (21 rounds). The chain search of
 /// the limbs (`chain_k` 4: an elbow or knee judged with the forearm or
-/// shank hung from it) halves the swaps and lowers the mean (3.73 px,
-/// PCK@10 0.931, 20 swaps, against 4.19 px, 0.909, 38 for the greedy
+/// shank hung from it) halves the swaps and lowers the mean (3.58 px,
+/// PCK@10 0.945, 20 swaps, against 4.19 px, 0.909, 38 for the greedy
 /// blocks).
 #[test]
 fn seventy_five_frames_keep_the_limbs() {

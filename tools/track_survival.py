@@ -14,6 +14,7 @@ ap.add_argument("clip", help="a clip folder of tools/track_report.sh")
 ap.add_argument("--vbhas", default=os.environ.get("VBHAS", "target/release/vbhas"))
 ap.add_argument("--every", type=int, default=20)
 ap.add_argument("--px", type=float, default=10.0)
+ap.add_argument("--params", help="tracker parameters (JSON) for vbhas track --params")
 a = ap.parse_args()
 truth = json.load(open(f"{a.clip}/truth0.track2d.json"))
 cam = truth["cameras"][0]
@@ -26,7 +27,8 @@ for k in range(0, len(tf) - 1, a.every):
     json.dump({"vbhas": "labels", "version": 1, "image_size": [w, h], "frame": k,
                "joints": joints}, open(f"{tmp}/labels.json", "w"))
     subprocess.run([a.vbhas, "-q", "track", f"{a.clip}/frames", "--labels",
-                    f"{tmp}/labels.json", "-o", f"{tmp}/t.json"], check=True)
+                    f"{tmp}/labels.json", "-o", f"{tmp}/t.json"]
+                   + (["--params", a.params] if a.params else []), check=True)
     doc = json.load(open(f"{tmp}/t.json"))
     at = [doc["joints"].index(n) for n in names]
     rf = doc["cameras"][0]["frames"]

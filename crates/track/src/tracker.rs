@@ -313,18 +313,23 @@ pub struct TrackParams {
     /// each one's distal joint, and the pair of least summed cost (`D` and
     /// the priors of both blocks) is taken, so that an elbow or a knee is
     /// judged by whether a forearm or a shank hangs from it. 0 or 1: each
-    /// block alone, greedily, as the book does.
+    /// block alone, greedily, as the book does (the default: 4 lowered the
+    /// mean px on every clip of `tools/track_report.sh` and raised PCK@10
+    /// on 131_01 and 86_01, but lowered it on 01_01; README).
     pub chain_k: usize,
     /// The chain search's candidates of the upper block are distinct: their
     /// distal joints lie at least this far apart, px.
     pub chain_min_px: f64,
-    /// The length range's reach \[O\]: a trunk or limb block's range always
-    /// reaches up to `length_reach` times its bone's longest plausible
-    /// projection now (its seed-scale bound of [`seed_caps`] rescaled by
-    /// the body's size against the seed's: the larger of the trunk's
-    /// neck-to-root length and the head's depth), however far the block
-    /// has shrunk; 0: the range is the last length's `δm` (and the seed
-    /// length's, `seed_length_search`) only.
+    /// The length range's reach \[O\]: a limb block's range always reaches
+    /// up to `(1 + length_reach)` times its seed length rescaled by the
+    /// body's size against the seed's (the larger of the trunk's
+    /// neck-to-root length and the head's depth, within `head_scale`), never
+    /// past the bone's longest projection at that size (its seed-scale bound,
+    /// `bone_lengths` or the body proportions, so rescaled), however far the
+    /// block has shrunk; 0 (the default): the range is the last length's
+    /// `δm` (and the seed length's, `seed_length_search`) only. 0.1 and 0.25
+    /// lowered PCK@10 on the report's 131 clips: a block that may grow
+    /// matches the next segment of the limb (README, Tried).
     pub length_reach: f64,
 }
 
@@ -1062,8 +1067,9 @@ impl Ctx<'_> {
 
     /// Coarse-to-fine search of angle and length at a fixed anchor: the
     /// best candidate, its score and its cost, if that costs less than
-    /// `below` (the coarse pass is not bounded: its costs are not the full
-    /// resolution's).
+    /// `below`. The coarse pass is bounded by `below` too, though its costs
+    /// are not the full resolution's: a block none of whose coarse
+    /// candidates comes under it is taken to have no match under it.
     fn search_anchored(
         &self,
         model: &Model,
@@ -1078,7 +1084,7 @@ impl Ctx<'_> {
             return self.best(model, aspect, &coarse, pen, below, 1);
         }
         let k = self.params.coarse_cell_px;
-        let (c0, s0, k0) = self.best(model, aspect, &coarse, pen, f64::INFINITY, k)?;
+        let (c0, s0, k0) = self.best(model, aspect, &coarse, pen, below, k)?;
         // The fine grid holds the coarse winner, scored again at full
         // resolution with its neighbours.
         let fine = self.fine_grid(&c0, g);
