@@ -2497,7 +2497,8 @@ mod tests {
 
     /// The twin guard pairs exactly the four limb bones with their right
     /// twins, each right after its left one (trunk pairs such as the hips
-    /// are not limbs).
+    /// are not limbs); the chain search hangs forearms from upper arms and
+    /// shanks from thighs.
     #[test]
     fn twins_are_the_limb_pairs() {
         let pairs: Vec<(usize, usize)> = (1..BONES.len())
@@ -2515,6 +2516,15 @@ mod tests {
                 VBHAS16_JOINTS[BONES[l].distal].replace("L_", "R_")
             );
         }
+        // The chain search's limbs: each upper pair's lower pair is the
+        // next two bones, and a lower block carries none.
+        for j in [L_ELBOW, L_KNEE] {
+            let u = bone_of(j);
+            assert_eq!(child_limb(u), Some(u + 2));
+            assert_eq!(child_limb(u + 1), Some(u + 3));
+            assert_eq!(child_limb(u + 2), None);
+        }
+        assert_eq!(child_limb(bone_of(L_SHOULDER)), None);
     }
 
     /// The textured backdrop of the crate's example, `t` frames on,
