@@ -151,10 +151,10 @@ fn short_clip_meets_the_accuracy_targets() {
 /// oracle user of `tools/track_corrections.py` brings the clip to PCK@10
 /// ≥ 99 % with 40 corrections (18 rounds) now that a correction re-anchors
 /// every block it touches; before, 47 (21 rounds). The chain search of
-/// the limbs (`chain_k` 4: an elbow or knee judged with the forearm or
-/// shank hung from it) halves the swaps and lowers the mean (3.58 px,
-/// PCK@10 0.945, 20 swaps, against 4.19 px, 0.909, 38 for the greedy
-/// blocks).
+/// the legs (the default, `chain_k` 4: a knee judged with the shank hung
+/// from it) lowers the mean to 3.78 px (PCK@10 0.936, 29 swaps), against
+/// 4.19 px, 0.909, 38 for the greedy blocks; with the arms too (an elbow
+/// judged with its forearm) 3.58 px, 0.945, 20.
 #[test]
 fn seventy_five_frames_keep_the_limbs() {
     let dir = scratch();
@@ -172,18 +172,32 @@ fn seventy_five_frames_keep_the_limbs() {
     assert!(mean <= 5.0, "mean {mean:.2} px");
     assert!(s.pck10 >= 0.87, "PCK@10 {:.3}", s.pck10);
     assert_eq!(r.lost_frames, 0);
-    let p = write(&dir.path().join("chain.json"), r#"{"chain_k": 4}"#.into());
-    let chained = dir.path().join("chain.track2d.json");
-    track(&frames, &l, &chained, &["--params", p.to_str().unwrap()]).success();
-    let c = eval_visible(&truth, &read_track(&chained));
-    let cmean = c.summary.mean_px.unwrap();
+    // The chain search against the greedy blocks: the default chains the
+    // legs; with the arms too it cuts the swaps by more.
+    let other = |name: &str, json: &str| {
+        let p = write(&dir.path().join(format!("{name}.json")), json.into());
+        let out = dir.path().join(format!("{name}.track2d.json"));
+        track(&frames, &l, &out, &["--params", p.to_str().unwrap()]).success();
+        eval_visible(&truth, &read_track(&out)).summary
+    };
+    let greedy = other("greedy", r#"{"chain_k": 0}"#);
+    let all = other("arms", r#"{"chain_arms": true}"#);
+    let gmean = greedy.mean_px.unwrap();
+    let amean = all.mean_px.unwrap();
     assert!(
-        cmean <= 4.0 && cmean < mean && c.summary.swaps * 3 <= s.swaps * 2,
-        "chain search: mean {cmean:.2} px, {} swaps; greedy {mean:.2} px, {} swaps",
-        c.summary.swaps,
-        s.swaps
+        mean < gmean && s.pck10 > greedy.pck10 && s.swaps < greedy.swaps,
+        "legs chained: {mean:.2} px, PCK@10 {:.3}, {} swaps; greedy {gmean:.2} px, {:.3}, {}",
+        s.pck10,
+        s.swaps,
+        greedy.pck10,
+        greedy.swaps
     );
-    assert!(c.summary.pck10 >= s.pck10, "PCK@10 {:.3}", c.summary.pck10);
+    assert!(
+        amean <= 4.0 && amean < gmean && all.swaps * 3 <= greedy.swaps * 2,
+        "arms and legs chained: {amean:.2} px, {} swaps; greedy {gmean:.2} px, {} swaps",
+        all.swaps,
+        greedy.swaps
+    );
     let (fixes, pck10) = oracle_corrections(&frames, &l, &truth, dir.path(), 25);
     assert!(
         pck10 >= 0.99 && fixes <= 44,

@@ -23,7 +23,10 @@
 //! static camera's background (the per-pixel median of frames sampled over
 //! the clip, [`Background`]) makes a trunk or limb candidate that lies on
 //! it cost more; a moving camera leaves that cue off, with a warning in
-//! [`Tracked::warnings`].
+//! [`Tracked::warnings`]. Each leg's thigh and shank are chosen together
+//! (the chain search, `TrackParams::chain_k`: the thigh's best distinct
+//! candidates, the shank searched from each, the pair of least summed
+//! cost), and the arms' too on request (`chain_arms`).
 //!
 //! # Book
 //! - §2.1.2 and spec 02 §3.1–3.8: labels and corrections (§3.1), the 2D

@@ -3,8 +3,9 @@
 //! from the head down. The head block's anchor is free, searched on the
 //! ring path around its Kalman prediction; every other block is anchored at
 //! its parent's joint as tracked in the same frame, so only its angle and
-//! length are searched. Reliability and interpolation are a post-pass
-//! ([`crate::reliability`]).
+//! length are searched; a thigh and its shank (and, on request, an upper
+//! arm and its forearm) are searched as one chain \[O\]. Reliability and
+//! interpolation are a post-pass ([`crate::reliability`]).
 
 use crate::background::{background_sample, Background};
 use crate::flow::{flow_checked, FlowParams, Pyramid};
@@ -313,10 +314,14 @@ pub struct TrackParams {
     /// each one's distal joint, and the pair of least summed cost (`D` and
     /// the priors of both blocks) is taken, so that an elbow or a knee is
     /// judged by whether a forearm or a shank hangs from it. 0 or 1: each
-    /// block alone, greedily, as the book does (the default: 4 lowered the
-    /// mean px on every clip of `tools/track_report.sh` and raised PCK@10
-    /// on 131_01 and 86_01, but lowered it on 01_01; README).
+    /// block alone, greedily, as the book does. 4, on the legs only
+    /// (`chain_arms` false), raised PCK@10 on every clip of
+    /// `tools/track_report.sh` and on the means over jitter seeds 7–9 of
+    /// its 131 clips (README).
     pub chain_k: usize,
+    /// Whether the arms are chained too, not only the legs: on 01_01 the
+    /// chained arms lowered PCK@10 (0.3850 against 0.3885 greedy; README).
+    pub chain_arms: bool,
     /// The chain search's candidates of the upper block are distinct: their
     /// distal joints lie at least this far apart, px.
     pub chain_min_px: f64,
@@ -382,7 +387,8 @@ impl Default for TrackParams {
             flow_limbs_only: true,
             flow_radius: 4,
             flow_levels: 3,
-            chain_k: 0,
+            chain_k: 4,
+            chain_arms: false,
             chain_min_px: 5.0,
             length_reach: 0.0,
         }
@@ -1584,7 +1590,8 @@ impl State {
             };
             // With the chain search, an upper limb pair and the pair
             // below it (the next two bones) are searched as two chains.
-            let chain = twin.filter(|_| params.chain_k > 1).and_then(|r| {
+            let chained = params.chain_k > 1 && (params.chain_arms || !is_arm(b));
+            let chain = twin.filter(|_| chained).and_then(|r| {
                 let (cl, cr) = (child_limb(b)?, child_limb(r)?);
                 (cl == b + 2 && cr == r + 2).then_some((r, cl, cr))
             });
@@ -2013,6 +2020,12 @@ struct Plan {
     wide: Grid,
     /// The angle half-range, degrees.
     half: f64,
+}
+
+/// Whether bone `b` is an upper arm or a forearm.
+fn is_arm(b: usize) -> bool {
+    BONES[b].kind == BoneKind::Limb
+        && [L_SHOULDER, R_SHOULDER, L_ELBOW, R_ELBOW].contains(&BONES[b].anchor)
 }
 
 /// The limb bone hung from limb bone `b`'s distal joint (an upper arm's
@@ -2525,6 +2538,8 @@ mod tests {
             assert_eq!(child_limb(u + 2), None);
         }
         assert_eq!(child_limb(bone_of(L_SHOULDER)), None);
+        let arms: Vec<usize> = (0..BONES.len()).filter(|&b| is_arm(b)).collect();
+        assert_eq!(arms, [L_ELBOW, R_ELBOW, L_WRIST, R_WRIST].map(bone_of));
     }
 
     /// The textured backdrop of the crate's example, `t` frames on,
