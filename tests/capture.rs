@@ -137,11 +137,11 @@ fn captured_bvh_reproduces_its_points_with_constant_bones() {
 /// Issue 7 item 6: through the tracker's own 2D (true skeleton and camera)
 /// the sequence solver reaches MPJPE ≤ 40 mm and PA-MPJPE ≤ 30 mm. Not met:
 /// from 2D that is not exact the solver keeps wrong depth branches
-/// (crates/recon/README.md); measured 2026-12-14, BVH and points3d alike,
-/// MPJPE 128.4 mm and PA 73.3 mm (2026-12-13, before the tracker's length
-/// bounds: 130.2 and 113.1 mm).
+/// (crates/recon/README.md); measured 2026-12-24, BVH and points3d alike,
+/// MPJPE 127.1 mm and PA 74.3 mm (2026-12-14: 128.4 and 73.3; 2026-12-13,
+/// before the tracker's length bounds: 130.2 and 113.1 mm).
 #[test]
-#[ignore = "issue 7 item 6 not met: MPJPE 128 mm, PA 73 mm through the tracker"]
+#[ignore = "issue 7 item 6 not met: MPJPE 127 mm, PA 74 mm through the tracker"]
 fn captured_bvh_matches_the_truth() {
     let dir = scratch();
     let (from_bvh, written, truth) = captured_joints(dir.path());

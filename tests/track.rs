@@ -146,15 +146,16 @@ fn short_clip_meets_the_accuracy_targets() {
 /// Over 75 frames of the same clip (the right leg's kick, the wrists
 /// crossing the shirt) the blocks keep their lengths (the seed-length
 /// search and length prior): before them these labels drifted to a mean
-/// of 5.94 px and PCK@10 0.835 (123 swaps), now 4.60 px and 0.890 (57).
-/// The targets do not hold this far yet. Corrections stick: the
-/// oracle user of `tools/track_corrections.py` brings the clip to PCK@10
-/// ≥ 99 % with 40 corrections (18 rounds) now that a correction re-anchors
-/// every block it touches; before, 47 (21 rounds). The chain search of
+/// of 5.94 px and PCK@10 0.835 (123 swaps). With them and the motion cue,
+/// the greedy blocks reach 4.19 px, 0.909, 38 swaps; the chain search of
 /// the legs (the default, `chain_k` 4: a knee judged with the shank hung
-/// from it) lowers the mean to 3.78 px (PCK@10 0.936, 29 swaps), against
-/// 4.19 px, 0.909, 38 for the greedy blocks; with the arms too (an elbow
-/// judged with its forearm) 3.58 px, 0.945, 20.
+/// from it) 3.78 px, 0.936, 29; with the arms too (an elbow judged with
+/// its forearm) 3.58 px, 0.945, 20 (2026-12-24). The targets do not
+/// hold this far yet. Corrections stick: the oracle user of
+/// `tools/track_corrections.py` brought the clip to PCK@10 ≥ 99 % with 40
+/// corrections (18 rounds) once a correction re-anchored every block it
+/// touches; before, 47 (21 rounds); both before the motion cue and the
+/// chain search.
 #[test]
 fn seventy_five_frames_keep_the_limbs() {
     let dir = scratch();
