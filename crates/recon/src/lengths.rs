@@ -251,6 +251,51 @@ impl BoneLengths {
 /// trunk's shape is read from `[O]`.
 const FRONTAL_SHARE: f64 = 0.1;
 
+/// What `read` finds in each of the frames that face the camera most:
+/// the [`FRONTAL_SHARE`] of widest shoulders for their spine (chest over
+/// root). `read` gets a joint's 2D (`p`, from its ray) and the image's
+/// trunk axes: `up` the spine's direction, whichever way the camera holds
+/// the body, `across` its normal (towards the left shoulder of an upright
+/// body seen from the front) and `len` the spine's length. Empty when no
+/// frame shows the trunk.
+fn frontal_features<const N: usize>(
+    obs: &crate::observe::Observations,
+    read: impl Fn(
+        &dyn Fn(usize) -> Option<glam::DVec2>,
+        glam::DVec2,
+        glam::DVec2,
+        f64,
+    ) -> Option<[f64; N]>,
+) -> Vec<[f64; N]> {
+    let mut frames: Vec<(f64, [f64; N])> = obs
+        .rays
+        .iter()
+        .filter_map(|r| {
+            let p = |k: usize| r[k].map(|x| x.truncate());
+            let spine = p(j::CHEST)? - p(j::ROOT)?;
+            let len = spine.length();
+            if len.is_nan() || len <= 1e-9 {
+                return None;
+            }
+            let up = spine / len;
+            let across = glam::DVec2::new(-up.y, up.x);
+            let width = (p(j::L_SHOULDER)? - p(j::R_SHOULDER)?).dot(across).abs();
+            Some((width / len, read(&p, up, across, len)?))
+        })
+        .filter(|(s, v)| s.is_finite() && v.iter().all(|x| x.is_finite()))
+        .collect();
+    frames.sort_by(|a, b| b.0.total_cmp(&a.0));
+    frames.truncate((frames.len() as f64 * FRONTAL_SHARE).ceil() as usize);
+    frames.into_iter().map(|f| f.1).collect()
+}
+
+/// The median of feature `i` over `frames` (not empty).
+fn median_of<const N: usize>(frames: &[[f64; N]], i: usize) -> f64 {
+    let mut v: Vec<f64> = frames.iter().map(|f| f[i]).collect();
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
 impl BoneLengths {
     /// Starts the trunk's unknowns (the hips' and shoulders' offsets in the
     /// image plane, the neck's height) at the shape the 2D shows where the
@@ -262,53 +307,30 @@ impl BoneLengths {
     /// in every frame; the refinement does not undo that. Nothing changes
     /// when no frame shows the trunk.
     pub(crate) fn start_trunk_from_image(&mut self, obs: &crate::observe::Observations) {
-        // (frontal score, [hip x, hip y, neck y, shoulder x, shoulder y]).
-        let mut frames: Vec<(f64, [f64; 5])> = obs
-            .rays
-            .iter()
-            .filter_map(|r| {
-                let p = |k: usize| r[k].map(|x| x.truncate());
-                let (root, chest, neck) = (p(j::ROOT)?, p(j::CHEST)?, p(j::NECK)?);
-                let (ls, rs, lh, rh) = (
-                    p(j::L_SHOULDER)?,
-                    p(j::R_SHOULDER)?,
-                    p(j::L_HIP)?,
-                    p(j::R_HIP)?,
-                );
-                let spine = chest - root;
-                let len = spine.length();
-                // "Up" is the image's spine, whichever way the camera
-                // holds the body.
-                if len.is_nan() || len <= 1e-9 {
-                    return None;
-                }
-                let up = spine / len;
-                let across = glam::DVec2::new(-up.y, up.x);
-                let width = (ls - rs).dot(across).abs();
-                Some((
-                    width / len,
-                    [
-                        0.5 * (lh - rh).dot(across).abs() / len,
-                        (0.5 * (lh + rh) - root).dot(up) / len,
-                        (neck - chest).dot(up) / len,
-                        0.5 * width / len,
-                        (0.5 * (ls + rs) - chest).dot(up) / len,
-                    ],
-                ))
-            })
-            .filter(|(s, v)| s.is_finite() && v.iter().all(|x| x.is_finite()))
-            .collect();
+        // [hip x, hip y, neck y, shoulder x, shoulder y].
+        let frames = frontal_features(obs, |p, up, across, len| {
+            let (root, chest, neck) = (p(j::ROOT)?, p(j::CHEST)?, p(j::NECK)?);
+            let (ls, rs, lh, rh) = (
+                p(j::L_SHOULDER)?,
+                p(j::R_SHOULDER)?,
+                p(j::L_HIP)?,
+                p(j::R_HIP)?,
+            );
+            Some([
+                0.5 * (lh - rh).dot(across).abs() / len,
+                (0.5 * (lh + rh) - root).dot(up) / len,
+                (neck - chest).dot(up) / len,
+                0.5 * (ls - rs).dot(across).abs() / len,
+                (0.5 * (ls + rs) - chest).dot(up) / len,
+            ])
+        });
         if frames.is_empty() {
             return;
         }
-        frames.sort_by(|a, b| b.0.total_cmp(&a.0));
-        let take = ((frames.len() as f64 * FRONTAL_SHARE).ceil() as usize).clamp(1, frames.len());
         let spine = self.start[3];
         let mut scale = self.scale;
         for (i, g) in [0, 1, 6, 7, 8].into_iter().enumerate() {
-            let mut v: Vec<f64> = frames[..take].iter().map(|f| f.1[i]).collect();
-            v.sort_by(f64::total_cmp);
-            scale[g] = v[v.len() / 2] * spine;
+            scale[g] = median_of(&frames, i) * spine;
         }
         self.scale = self.clamp(scale);
     }
@@ -475,47 +497,25 @@ pub(crate) fn sided_trunk_from_image(
         (j::L_HIP, j::ROOT),
         (j::R_HIP, j::ROOT),
     ];
-    // (frontal score, [across, up] of each of SIDES over the spine).
-    let mut frames: Vec<(f64, [[f64; 2]; 4])> = obs
-        .rays
-        .iter()
-        .filter_map(|r| {
-            let p = |k: usize| r[k].map(|x| x.truncate());
-            let (root, chest) = (p(j::ROOT)?, p(j::CHEST)?);
-            let spine = chest - root;
-            let len = spine.length();
-            if len.is_nan() || len <= 1e-9 {
-                return None;
-            }
-            let up = spine / len;
-            // The body's left, seen from the front, is the image's −x for
-            // an upright body: across points to the left shoulder.
-            let across = glam::DVec2::new(-up.y, up.x);
-            let width = (p(j::L_SHOULDER)? - p(j::R_SHOULDER)?).dot(across).abs();
-            let mut v = [[0.0; 2]; 4];
-            for (i, &(c, par)) in SIDES.iter().enumerate() {
-                let d = p(c)? - p(par)?;
-                v[i] = [d.dot(across).abs() / len, d.dot(up) / len];
-            }
-            Some((width / len, v))
-        })
-        .filter(|(s, v)| s.is_finite() && v.iter().flatten().all(|x| x.is_finite()))
-        .collect();
+    // [across, up] of each of SIDES over the spine, in turn.
+    let frames = frontal_features(obs, |p, up, across, len| {
+        let mut v = [0.0; 8];
+        for (i, &(c, par)) in SIDES.iter().enumerate() {
+            let d = p(c)? - p(par)?;
+            v[2 * i] = d.dot(across).abs() / len;
+            v[2 * i + 1] = d.dot(up) / len;
+        }
+        Some(v)
+    });
     if frames.is_empty() {
         return Ok(model.clone());
     }
-    frames.sort_by(|a, b| b.0.total_cmp(&a.0));
-    let take = ((frames.len() as f64 * FRONTAL_SHARE).ceil() as usize).clamp(1, frames.len());
     let spine = model.bone[j::CHEST];
     let mut offsets = model.offsets;
     for (i, &(c, _)) in SIDES.iter().enumerate() {
-        let median = |a: usize| {
-            let mut v: Vec<f64> = frames[..take].iter().map(|f| f.1[i][a]).collect();
-            v.sort_by(f64::total_cmp);
-            v[v.len() / 2]
-        };
         let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-        offsets[c] = DVec3::new(sign * median(0) * spine, median(1) * spine, offsets[c].z);
+        let (across, up) = (median_of(&frames, 2 * i), median_of(&frames, 2 * i + 1));
+        offsets[c] = DVec3::new(sign * across * spine, up * spine, offsets[c].z);
     }
     BodyModel::from_offsets(offsets)
 }
