@@ -122,7 +122,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let default_model = BodyModel::from_skeleton(&default_skeleton)?;
     let true_skeleton = retarget_vbhas16(&motion, None)?.skeleton;
     let fallback = View::hfov_only(vbhas_calib::FALLBACK_HFOV_DEG, [640, 480]);
-    let off_limbs = limbs_off(&sc.model, 0.005)?;
+    let off_limbs = vbhas_recon::synth::limbs_off(&sc.model, 0.005)?;
     let off_skeleton = off_limbs.apply_to(&true_skeleton)?;
     type Case<'a> = (
         &'a str,
@@ -289,23 +289,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         show(&format!("fitted, {label}"), m);
     }
     Ok(())
-}
-
-/// `model` with its limb bones and head `share` longer or shorter:
-/// thighs, upper arms and head longer, shanks and forearms shorter.
-fn limbs_off(model: &BodyModel, share: f64) -> Result<BodyModel, Box<dyn std::error::Error>> {
-    use vbhas_motion::VBHAS16_JOINTS as J;
-    let at = |name: &str| J.iter().position(|n| *n == name).expect("a vbhas16 joint");
-    let mut offsets = model.offsets;
-    for (names, sign) in [
-        (&["L_Knee", "R_Knee", "L_Elbow", "R_Elbow", "Head"][..], 1.0),
-        (&["L_Ankle", "R_Ankle", "L_Wrist", "R_Wrist"][..], -1.0),
-    ] {
-        for name in names {
-            offsets[at(name)] *= 1.0 + sign * share;
-        }
-    }
-    Ok(BodyModel::from_offsets(offsets)?)
 }
 
 /// The left and right joint of each length group (the same joint twice

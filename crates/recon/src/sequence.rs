@@ -2103,21 +2103,7 @@ mod length_tests {
         )
         .expect("scene");
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
-        let mut o = sc.model.offsets;
-        for (k, sign) in [
-            (j::L_KNEE, 1.0),
-            (j::R_KNEE, 1.0),
-            (j::L_ELBOW, 1.0),
-            (j::R_ELBOW, 1.0),
-            (j::HEAD, 1.0),
-            (j::L_ANKLE, -1.0),
-            (j::R_ANKLE, -1.0),
-            (j::L_WRIST, -1.0),
-            (j::R_WRIST, -1.0),
-        ] {
-            o[k] *= 1.0 + sign * 0.02;
-        }
-        let off = BodyModel::from_offsets(o).expect("model");
+        let off = crate::synth::limbs_off(&sc.model, 0.02).expect("model");
         let lift = ReconParams {
             rigid: false,
             refine_iterations: 0,

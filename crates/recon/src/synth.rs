@@ -130,6 +130,29 @@ pub fn add_noise(track: &Track2d, sigma_px: f64, seed: u64) -> Track2d {
     out
 }
 
+/// `model` with its limbs slightly off, as a subject's proportions come
+/// back from a clip: thighs, upper arms and head `share` longer, shanks and
+/// forearms `share` shorter (`recon_report`'s row `limbs ±0.5 %`).
+///
+/// # Errors
+/// As [`BodyModel::from_offsets`] (a `share` of −1 or below).
+pub fn limbs_off(model: &BodyModel, share: f64) -> Result<BodyModel> {
+    use crate::model::j;
+    let mut offsets = model.offsets;
+    for (joints, sign) in [
+        (
+            &[j::L_KNEE, j::R_KNEE, j::L_ELBOW, j::R_ELBOW, j::HEAD][..],
+            1.0,
+        ),
+        (&[j::L_ANKLE, j::R_ANKLE, j::L_WRIST, j::R_WRIST][..], -1.0),
+    ] {
+        for &k in joints {
+            offsets[k] *= 1.0 + sign * share;
+        }
+    }
+    BodyModel::from_offsets(offsets)
+}
+
 /// Uniform numbers in (0, 1) from a SplitMix64 stream (Steele, Lea &
 /// Flood 2014) seeded by `seed`: the same seed, the same numbers.
 pub(crate) fn uniform_stream(seed: u64) -> impl FnMut() -> f64 {

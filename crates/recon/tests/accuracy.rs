@@ -143,27 +143,6 @@ fn exact_2d_the_pose_prior_flips_a_mirror_run_at_the_clips_end() {
     assert!(s < 2.0, "sequence MPJPE {s:.1} mm");
 }
 
-/// `model` with thighs, upper arms and head `share` longer and shanks and
-/// forearms `share` shorter (`recon_report`'s `limbs ±0.5 %`).
-fn limbs_off(model: &vbhas_recon::BodyModel, share: f64) -> vbhas_recon::BodyModel {
-    let at = |name: &str| {
-        VBHAS16_JOINTS
-            .iter()
-            .position(|n| *n == name)
-            .expect("joint")
-    };
-    let mut offsets = model.offsets;
-    for (names, sign) in [
-        (&["L_Knee", "R_Knee", "L_Elbow", "R_Elbow", "Head"][..], 1.0),
-        (&["L_Ankle", "R_Ankle", "L_Wrist", "R_Wrist"][..], -1.0),
-    ] {
-        for name in names {
-            offsets[at(name)] *= 1.0 + sign * share;
-        }
-    }
-    vbhas_recon::BodyModel::from_offsets(offsets).expect("model")
-}
-
 #[test]
 fn exact_2d_the_lift_grid_crosses_with_limbs_slightly_off() {
     // Exact 2D and the true camera, the limbs 0.5 % off (1–2 mm a bone):
@@ -174,7 +153,7 @@ fn exact_2d_the_lift_grid_crosses_with_limbs_slightly_off() {
     // (2026-12-24, `recon_report --frames 0:120 --cases 'exact 2D, limbs'`).
     let sc = scene(&clip("131_01.bvh", 120), 4.0, 0.0, 50.0).expect("scene");
     let off = Scene {
-        model: limbs_off(&sc.model, 0.005),
+        model: vbhas_recon::synth::limbs_off(&sc.model, 0.005).expect("model"),
         ..sc.clone()
     };
     let with = |lift_grid: usize| {
