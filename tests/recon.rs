@@ -274,6 +274,18 @@ fn recon_refuses_bad_input() {
         &["--camera", cam],
         "320x240 px but the camera's images are 640x480",
     );
+    // Parameters the solvers cannot use (a zero spread would turn costs
+    // into NaN), named with their file.
+    let bad = write(
+        "params.json",
+        r#"{"lift_grid": 5, "lift_grid_sigma": 0}"#.into(),
+    );
+    refused(
+        d,
+        &d.join("t.json"),
+        &["--camera", cam, "--params", bad.to_str().unwrap()],
+        "params.json: lift_grid_sigma must be a positive number, not 0",
+    );
     // An empty track.
     let mut t = Track2d::from_json(text.as_bytes()).unwrap();
     t.cameras[0].frames.clear();

@@ -118,7 +118,8 @@ pub fn log_json(log: &ReconLog) -> Result<String> {
 /// brightness cue).
 ///
 /// # Errors
-/// As [`reconstruct_book`] and [`reconstruct_sequence`].
+/// As [`ReconParams::validate`], [`reconstruct_book`] and
+/// [`reconstruct_sequence`].
 pub fn reconstruct(
     solver: Solver,
     obs: &Observations,
@@ -127,6 +128,7 @@ pub fn reconstruct(
     frame0: Option<&image::RgbImage>,
     params: &ReconParams,
 ) -> Result<Reconstruction> {
+    params.validate()?;
     match solver {
         Solver::Book => reconstruct_book(obs, view, model, frame0, params),
         Solver::Sequence => reconstruct_sequence(obs, view, model, params),

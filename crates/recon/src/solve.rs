@@ -182,6 +182,47 @@ impl Default for ReconParams {
     }
 }
 
+impl ReconParams {
+    /// Checks that every number is one the solvers can use: finite, the
+    /// spreads and scales positive, the weights and tolerances not
+    /// negative, so a `--params` file cannot turn costs into NaN.
+    ///
+    /// # Errors
+    /// [`ReconError::Invalid`] naming the first field out of range.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("key_tol_m", self.key_tol_m),
+            ("sigma_px", self.sigma_px),
+            ("sigma_bone_m", self.sigma_bone_m),
+            ("accel_mps2", self.accel_mps2),
+            ("lift_grid_span", self.lift_grid_span),
+            ("lift_grid_sigma", self.lift_grid_sigma),
+        ];
+        let not_negative = [
+            ("tangent_tol", self.tangent_tol),
+            ("length_adjust_tol", self.length_adjust_tol),
+            ("anatomy_penalty_mps2", self.anatomy_penalty_mps2),
+            ("joint_limit_weight", self.joint_limit_weight),
+            ("prior_weight", self.prior_weight),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ReconError::invalid(format!(
+                    "{name} must be a positive number, not {v}"
+                )));
+            }
+        }
+        for (name, v) in not_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ReconError::invalid(format!(
+                    "{name} must be a number ≥ 0, not {v}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Which root a joint took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]

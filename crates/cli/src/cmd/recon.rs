@@ -231,8 +231,11 @@ pub(crate) fn recon_params(args: &Args) -> anyhow::Result<ReconParams> {
             if let Some(obj) = doc.as_object_mut() {
                 obj.entry("fit_lengths").or_insert(fit.into());
             }
-            serde_json::from_value(doc)
-                .with_context(|| format!("{}: not recon parameters", path.display()))?
+            let p: ReconParams = serde_json::from_value(doc)
+                .with_context(|| format!("{}: not recon parameters", path.display()))?;
+            p.validate()
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            p
         }
     })
 }
