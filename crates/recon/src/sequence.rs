@@ -2056,14 +2056,9 @@ mod length_tests {
     use crate::synth::{scene, Scene};
     use vbhas_motion::{fit_vbhas16, vbhas16_skeleton, Unit};
 
-    fn clip(frames: usize) -> Scene {
-        scene(
-            &crate::synth::cmu_clip("131_01.bvh", frames),
-            4.0,
-            0.0,
-            50.0,
-        )
-        .expect("scene")
+    /// CMU clip `name`'s first `frames` at 30 fps, seen from 4 m in front.
+    fn clip(name: &str, frames: usize) -> Scene {
+        scene(&crate::synth::cmu_clip(name, frames), 4.0, 0.0, 50.0).expect("scene")
     }
 
     fn default_model() -> BodyModel {
@@ -2095,13 +2090,7 @@ mod length_tests {
         // 0.5 % of the truth's (measured 0.18 % at worst), where the lift
         // on those lengths takes mirrors. The head stays upright and keeps
         // its (wrong) length, unbounded.
-        let sc = scene(
-            &crate::synth::cmu_clip("131_03.bvh", 10_000),
-            4.0,
-            0.0,
-            50.0,
-        )
-        .expect("scene");
+        let sc = clip("131_03.bvh", 10_000);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let off = crate::synth::limbs_off(&sc.model, 0.02).expect("model");
         let lift = ReconParams {
@@ -2135,13 +2124,7 @@ mod length_tests {
         // shoulder width: the frames facing the camera show each side's
         // share within 1 % (measured 0.3 and 0.4 %), from the default
         // skeleton's symmetric one.
-        let sc = scene(
-            &crate::synth::cmu_clip("131_03.bvh", 10_000),
-            4.0,
-            0.0,
-            50.0,
-        )
-        .expect("scene");
+        let sc = clip("131_03.bvh", 10_000);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let m = sided_trunk_from_image(&obs, &default_model()).expect("model");
         let (got, truth) = (m.key_sides(), sc.model.key_sides());
@@ -2182,7 +2165,7 @@ mod length_tests {
         // default skeleton's height, the size the fit holds), refined
         // from the default skeleton's proportions with the lengths free:
         // the clip's 2D and rigid distances pull them to the truth's.
-        let sc = clip(120);
+        let sc = clip("131_01.bvh", 120);
         let (r, t) = sc.view.cam_from_world();
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let start = default_model();
@@ -2271,7 +2254,7 @@ mod length_tests {
 
     #[test]
     fn a_degenerate_clip_keeps_finite_proportions() {
-        let sc = clip(30);
+        let sc = clip("131_01.bvh", 30);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let start = default_model();
         // The refinement with the lengths free, and the bounds.
@@ -2326,7 +2309,7 @@ mod length_tests {
         // the fitted lengths, which the rigid stage keeps exactly: those
         // of the refinement with the lengths free and the bounds' (each
         // side its own).
-        let sc = clip(40);
+        let sc = clip("131_01.bvh", 40);
         let obs = observations(&sc.track, None, &sc.view).expect("observations");
         let skeleton = vbhas16_skeleton(1.75, Unit::Cm).expect("skeleton");
         let start = BodyModel::from_skeleton(&skeleton).expect("model");
